@@ -622,6 +622,66 @@ stages:
     outs:
     - reports/validation.json:
         cache: false
+  uncertainty:
+    cmd: python stages/run.py uncertainty
+    deps:
+    - reports/cohort_results.csv
+    - pipeline/__init__.py
+    - pipeline/analysis.py
+    - pipeline/anatomy/__init__.py
+    - pipeline/anatomy/data.py
+    - pipeline/anatomy/posture.py
+    - pipeline/anatomy/reference.py
+    - pipeline/anatomy/subject.py
+    - pipeline/cohort.py
+    - pipeline/config.py
+    - pipeline/data/lfb/lumbarModel_unscaled.osim
+    - pipeline/data/params_default.yaml
+    - pipeline/data/trunk_model.yaml
+    - pipeline/data/uncertainty.yaml
+    - pipeline/errors.py
+    - pipeline/io/__init__.py
+    - pipeline/io/atomic.py
+    - pipeline/io/osim.py
+    - pipeline/mechanics/__init__.py
+    - pipeline/mechanics/equilibrium.py
+    - pipeline/mechanics/kinematics.py
+    - pipeline/mechanics/passive.py
+    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/recruitment.py
+    - pipeline/params.py
+    - pipeline/participants.py
+    - pipeline/paths.py
+    - pipeline/report/__init__.py
+    - pipeline/report/seed003.py
+    - pipeline/report/tables.py
+    - pipeline/stability/__init__.py
+    - pipeline/stability/energy.py
+    - pipeline/stability/trunk.py
+    - pipeline/stats/__init__.py
+    - pipeline/stats/figures.py
+    - pipeline/stats/regression.py
+    - pipeline/uncertainty/__init__.py
+    - pipeline/uncertainty/execute.py
+    - pipeline/uncertainty/inputs.py
+    - pipeline/uncertainty/model.py
+    - pipeline/uncertainty/run.py
+    - pipeline/uncertainty/sampling.py
+    - pipeline/uncertainty/sensitivity.py
+    - pipeline/uncertainty/tables.py
+    - stages/__init__.py
+    - stages/common.py
+    - stages/run.py
+    - stages/uncertainty.py
+    params:
+    - model
+    - scaling
+    - equilibrium
+    - stability
+    - uncertainty
+    outs:
+    - reports/uncertainty:
+        cache: false
   report:
     cmd: python stages/run.py report
     deps:
@@ -629,6 +689,7 @@ stages:
     - reports/exclusions.csv
     - reports/validation.json
     - reports/lift_summary.csv
+    - reports/uncertainty
     - pipeline/__init__.py
     - pipeline/anatomy/__init__.py
     - pipeline/anatomy/data.py

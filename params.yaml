@@ -126,7 +126,7 @@ synth:
   n_male: 20
   workers: 2                      # processes for the synth stage (results do not depend on it)
 # Parameter uncertainty and global sensitivity (trunkstab uncertainty; docs/uncertainty.md);
-# inputs null: the packaged pipeline/data/uncertainty.yaml. Not a stage of this DAG yet.
+# inputs null: the packaged pipeline/data/uncertainty.yaml.
 uncertainty:
   inputs: null
   seed: 20031                     # every draw is a pure function of the seed (any workers)

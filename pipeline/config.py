@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import dataclasses
 import difflib
 import json
 from functools import lru_cache
@@ -13,7 +12,7 @@ import yaml
 
 from pipeline.anatomy.data import DATA_DIR
 from pipeline.errors import TrunkstabError
-from pipeline.params import POSITIVE, UNTYPED, Params, bounds_by_key, build
+from pipeline.params import POSITIVE, Params, bounds_by_key, build
 
 __all__ = ["ConfigError", "default_params", "load_params", "merge_params", "typed_params"]
 
@@ -186,6 +185,4 @@ def load_params(path: str | Path | None) -> dict:
 def typed_params(params: dict, *, where: str = "params") -> Params:
     """A params mapping (merged and validated: :func:`merge_params`) as typed sections
     (pipeline/params.py), strictly: an unknown or missing key is an error."""
-    typed = build(Params, {k: v for k, v in params.items() if k not in UNTYPED}, where=where,
-                  prefix="", error=ConfigError)
-    return dataclasses.replace(typed, untyped={k: params[k] for k in UNTYPED if k in params})
+    return build(Params, params, where=where, prefix="", error=ConfigError)

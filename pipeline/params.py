@@ -6,7 +6,9 @@ from them (``python -m pipeline.params > docs/params.md``; a test keeps it curre
 bounds are the ones ``pipeline.config`` enforces when a params file is read. The values
 themselves live in the defaults file only; ``pipeline.config.typed_params`` turns a merged,
 validated params mapping into a :class:`Params` (strictly: an unknown key is an error with a
-"did you mean"). The ``uncertainty`` section is not typed yet (``UNTYPED``).
+"did you mean"). The ``uncertainty`` section's values are checked where they are read
+(``pipeline.uncertainty.inputs.settings_from_params``: choices, powers of two, addresses);
+its fields here state them.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from typing import Any
 
 __all__ = ["Bounds", "POSITIVE", "AT_LEAST_ONE", "NON_NEGATIVE", "NON_NEGATIVE_INT",
-           "FRACTION", "Params", "SECTIONS", "UNTYPED", "bounds_by_key", "markdown_table"]
+           "FRACTION", "Params", "SECTIONS", "bounds_by_key", "markdown_table"]
 
 
 @dataclass(frozen=True)
@@ -321,9 +323,63 @@ class SynthParams:
                          "processes of the synth stage.", bounds=AT_LEAST_ONE)
 
 
+_UNC = "docs/uncertainty.md section 2"
+
+
+@section
+class SensitivityParams:
+    """``uncertainty.sensitivity``: global sensitivity of reference subject-tasks (Morris
+    screening, then Sobol indices; SALib)."""
+
+    subject_tasks: list = param("", _UNC, "reference subject-tasks for the indices; [] none.",
+                                allowed="a list of 'sub-XX/task'")
+    sobol_n: int = param("samples", _UNC + " (N (G + 2) analyses)", "Saltelli base sample.",
+                         allowed="a power of 2 (>= 2)")
+    max_sobol_inputs: int = param("groups", _UNC, "more input groups than this: Morris "
+                                  "screening first.", allowed="an integer >= 1")
+    morris_trajectories: int = param("trajectories", _UNC + " (r (G + 1) analyses)",
+                                     "Morris trajectories r.", allowed="an integer >= 2")
+    morris_levels: int = param("levels", "SALib's default (4)", "Morris grid levels.",
+                               allowed="an integer >= 2")
+    conf_level: float = param("-", "assumption (the usual 95 %)", "bootstrap confidence of "
+                              "the indices.", allowed="a fraction in (0, 1)")
+    num_resamples: int = param("resamples", "assumption", "bootstrap resamples.",
+                               allowed="an integer >= 10")
+
+
+@section
+class UncertaintyParams:
+    """``uncertainty``: parameter uncertainty over the cohort (trunkstab uncertainty, the
+    uncertainty stage; the input laws in pipeline/data/uncertainty.yaml)."""
+
+    inputs: str | None = param("", "pipeline/data/uncertainty.yaml (each law with its source)",
+                               "declared input laws; null: the packaged file.",
+                               allowed="a path string or null")
+    seed: int = param("-", "assumption", "every draw is a pure function of this seed.",
+                      allowed="an integer >= 0")
+    draws: int = param("draws", _UNC + " (resolves the 95 % sign rule)",
+                       "draws per subject-task.", allowed="an integer >= 2 (a power of 2 "
+                       "for sobol)")
+    sampler: str = param("", _UNC, "sampling design.", allowed="lhs or sobol")
+    batch_size: int = param("analyses", "docs/uncertainty.md section 4 (about 2 s of work per "
+                            "task)", "analyses per Dask task.", allowed="an integer >= 1")
+    workers: int | None = param("processes", "assumption (results do not depend on it)",
+                                "local cluster workers; null: the cores.",
+                                allowed="an integer >= 1 or null")
+    scheduler: str | None = param("", "docs/uncertainty.md section 4", "an existing Dask "
+                                  "cluster; null: a local one.",
+                                  allowed="null or an address such as tcp://host:8786")
+    interval: float = param("-", "assumption (a 90 % interval)", "central interval reported "
+                            "per output.", allowed="a fraction in (0, 1)")
+    survive_fraction: float = param("-", "assumption (95 % of draws)", "a finding survives: "
+                                    "its sign in at least this share of draws.",
+                                    allowed="a fraction in (0, 1)")
+    sensitivity: SensitivityParams = param("", _UNC, "global sensitivity.")
+
+
 @dataclass(frozen=True)
 class Params:
-    """Every typed section, and the untyped ones as plain mappings."""
+    """Every section of the params, typed."""
 
     model: ModelParams
     scaling: ScalingParams
@@ -333,11 +389,10 @@ class Params:
     signals: SignalsParams
     ingest: IngestParams
     synth: SynthParams
-    untyped: dict = field(default_factory=dict)
+    uncertainty: UncertaintyParams
 
 
-SECTIONS = {f.name: _type_of(Params, f) for f in fields(Params) if f.name != "untyped"}
-UNTYPED = ("uncertainty",)  # another engineer's section, not typed yet
+SECTIONS = {f.name: _type_of(Params, f) for f in fields(Params)}
 
 
 def walk(cls=None, prefix: str = ""):
@@ -397,8 +452,7 @@ def markdown_table() -> str:
         m = f.metadata
         rows.append(f"| `{key}` | {m['unit'] or '–'} | {_admissible(m)} | {m['source']} | "
                     f"{m['doc']} |")
-    rows += ["", "Not typed yet: " + ", ".join(f"`{s}`" for s in UNTYPED) +
-             " (see its comments in `pipeline/data/params_default.yaml`).", ""]
+    rows += [""]
     return "\n".join(rows)
 
 

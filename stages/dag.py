@@ -9,8 +9,8 @@ it reads, and its deps to hold every project file it imports or opens. Iterating
 participants of ``subjects/participants.tsv`` (stages.common.participant_ids), the
 per-subject stages (ingest, solve, stability, lift) are written one pipeline file per subject,
 ``pipelines/sub-XX/dvc.yaml`` (stages run from the project root, ``wdir: ../..``), and the
-cohort-wide stages (synth, scale, cohort, validate, report) in ``dvc.yaml``. Why not one
-``foreach`` in ``dvc.yaml``: DVC re-reads and re-writes the whole ``dvc.lock`` after every
+cohort-wide stages (synth, scale, cohort, validate, uncertainty, report) in ``dvc.yaml``. Why
+not one ``foreach`` in ``dvc.yaml``: DVC re-reads and re-writes the whole ``dvc.lock`` after every
 stage, so with 120 per-subject stages in one lock file its own bookkeeping grows
 quadratically (measured by ``benchmarks/bench_pipeline.py``, which also times the
 ``--foreach`` layout this script can still write: the same stages, one file).

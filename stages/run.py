@@ -33,7 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGES = ("synth", "scale", "ingest", "solve", "stability", "lift", "cohort", "validate",
-          "report")
+          "uncertainty", "report")
 IDLE_S = 120.0
 START_TIMEOUT_S = 30.0
 

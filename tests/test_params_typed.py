@@ -25,9 +25,9 @@ def _leaves(d: dict, prefix: str = "") -> set[str]:
 
 def test_the_typed_sections_are_exactly_the_defaults_keys():
     defaults = default_params()
-    assert set(defaults) == set(params.SECTIONS) | set(params.UNTYPED)
+    assert set(defaults) == set(params.SECTIONS)
     typed = {key for key, _, _ in params.walk()}
-    assert typed == {k for k in _leaves(defaults) if k.split(".")[0] not in params.UNTYPED}
+    assert typed == _leaves(defaults)
 
 
 def test_every_field_has_its_unit_bounds_and_source_in_the_docstring():
@@ -44,7 +44,8 @@ def test_the_defaults_load_typed_and_admit_their_bounds():
     p = typed_params(merge_params(None))
     assert p.stability.q == 70.0 and p.signals.emg.bandpass_hz == [30.0, 450.0]
     assert p.equilibrium.rhythm_prior.max_sigmas == 4.0
-    assert p.model.sigma_max_by_group_pa.RA is None and "uncertainty" in p.untyped
+    assert p.model.sigma_max_by_group_pa.RA is None and p.uncertainty.sensitivity.sobol_n == \
+        default_params()["uncertainty"]["sensitivity"]["sobol_n"]
     for key, bounds in params.bounds_by_key().items():
         value = default_params()
         for part in key.split("."):

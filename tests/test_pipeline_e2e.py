@@ -45,7 +45,7 @@ def ws(tmp_path_factory):
 
 def test_cold_run_then_nothing_to_do(ws):
     ran, _ = repro(ws)
-    everything = {"synth", "scale", "cohort", "validate", "report"} | \
+    everything = {"synth", "scale", "cohort", "validate", "uncertainty", "report"} | \
         per_subject("sub-01", "ingest", "solve", "stability", "lift") | \
         per_subject("sub-02", "ingest", "solve", "stability", "lift")
     assert ran == everything
@@ -65,7 +65,8 @@ def test_changing_q_reruns_only_stability_and_what_follows(ws):
         ran, _ = repro(ws)
         # the lift stage reads the stability params too (its margins every N frames)
         assert ran == per_subject("sub-01", "stability", "lift") | \
-            per_subject("sub-02", "stability", "lift") | {"cohort", "validate", "report"}
+            per_subject("sub-02", "stability", "lift") | \
+            {"cohort", "validate", "uncertainty", "report"}
         assert set(pd.read_csv(ws / "reports" / "cohort_results.csv")["q"]) == {60.0}
     finally:
         params.write_text(text)
@@ -79,7 +80,7 @@ def test_changing_one_raw_file_reruns_only_that_subject(ws):
     path.write_bytes(bytes(data))
     ran, _ = repro(ws)
     assert ran == {"synth"} | per_subject("sub-02", "ingest", "solve", "stability", "lift") | \
-        {"cohort", "validate", "report"}
+        {"cohort", "validate", "uncertainty", "report"}
     assert path.read_bytes() == bytes(data)  # the recording was not regenerated
 
 
@@ -154,7 +155,7 @@ def test_editing_the_electrode_vocabulary_reruns_every_stage_that_reads_it(ws):
     ran, _ = repro(ws)
     assert per_subject("sub-01", "ingest", "solve", "stability") | \
         per_subject("sub-02", "ingest", "solve", "stability") | \
-        {"cohort", "validate", "report"} <= ran
-    assert ran == {"synth", "scale", "cohort", "validate", "report"} | \
+        {"cohort", "validate", "uncertainty", "report"} <= ran
+    assert ran == {"synth", "scale", "cohort", "validate", "uncertainty", "report"} | \
         per_subject("sub-01", "ingest", "solve", "stability", "lift") | \
         per_subject("sub-02", "ingest", "solve", "stability", "lift")

@@ -308,6 +308,9 @@ def test_the_stage_reads_only_its_declared_params(tmp_path, monkeypatch):
                                                          "reason": "no truth files"}))
     pd.DataFrame(columns=list(LIFT_SUMMARY_COLUMNS)).to_csv(reports / "lift_summary.csv",
                                                             index=False)
+    from tests.test_report_uncertainty import write_uncertainty_dir
+
+    write_uncertainty_dir(reports / "uncertainty")
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     monkeypatch.chdir(tmp_path)
     assert report.main([]) == 0   # a StageParams mapping raises on any undeclared key
@@ -316,7 +319,8 @@ def test_the_stage_reads_only_its_declared_params(tmp_path, monkeypatch):
     target = Target(("sub-01",))
     for p in [*report.outputs(target), *report.metrics(target), *report.plots(target)]:
         assert (tmp_path / p).exists(), p
-    assert "no truth files" in (reports / "report.html").read_text()
+    html = (reports / "report.html").read_text()
+    assert "no truth files" in html and '<section id="uncertainty">' in html
 
 
 @pytest.mark.slow

@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from pipeline.cohort import ABDOMINAL_ELECTRODES, BACK_ELECTRODES
+from pipeline.config import default_params
 from pipeline.io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from pipeline.report.gains import gain_summary, gains_section
 from pipeline.report.html import Raw, esc, figure, fmt_p, page, section, table
@@ -30,6 +31,7 @@ from pipeline.report.tables import (
     csv_tables,
     task_summary,
 )
+from pipeline.report.uncertainty import UncertaintyTables, uncertainty_section
 from pipeline.stats import figures as F
 from pipeline.stats.regression import (
     BKW_PROPORTION,
@@ -86,7 +88,8 @@ PLOTS = {
 NAV = [("summary", "Seed 003 against this cohort"), ("cohort", "Cohort"),
        ("methods", "Methods"), ("parameters", "Derived parameters"),
        ("regressions", "Regressions: Tables 2-4"), ("margins", "Margins on the parameters"),
-       ("correlations", "Correlations: Table 5"), ("figures", "Figures 2-4")]
+       ("correlations", "Correlations: Table 5"), ("figures", "Figures 2-4"),
+       ("uncertainty", "Uncertainty")]
 
 
 def file_digest(path) -> str:
@@ -552,10 +555,13 @@ def _metrics(stats: CohortStats, data, exclusions, validation) -> dict:
 
 def build_report(cohort: pd.DataFrame, *, out_dir, exclusions: pd.DataFrame | None = None,
                  validation: dict | None = None, params=None, params_source: str = "",
-                 cohort_source: str = "", lifts: pd.DataFrame | None = None) -> dict:
+                 cohort_source: str = "", lifts: pd.DataFrame | None = None,
+                 uncertainty: UncertaintyTables | None = None) -> dict:
     """Write the report and its files under ``out_dir``; return the metrics. ``params``: the
     processing settings stated in the methods (None: that section says so). ``lifts``: the
-    per-trial lift summary (reports/lift_summary.csv; None: no lift section)."""
+    per-trial lift summary (reports/lift_summary.csv; None: no lift section).
+    ``uncertainty``: the uncertainty stage's tables (pipeline.report.uncertainty
+    .read_uncertainty; None: no uncertainty section)."""
     out_dir = Path(out_dir)
     df = derived_parameters(cohort)
     data, left = analysis_rows(df)
@@ -573,7 +579,17 @@ def build_report(cohort: pd.DataFrame, *, out_dir, exclusions: pd.DataFrame | No
         _csv(frame, out_dir / "tables" / name)
     for name, frame in _plot_frames(data).items():
         _csv(frame, out_dir / "plots" / name)
-    for name, svg in svgs.items():
+    unc_html = None
+    if uncertainty is not None:
+        u = (params or default_params())["uncertainty"]
+        unc_html, unc_svgs, unc_csvs = uncertainty_section(
+            uncertainty, interval=u["interval"], survive_fraction=u["survive_fraction"])
+        svgs_out = {**svgs, **unc_svgs}
+        for name, frame in unc_csvs.items():
+            _csv(frame, out_dir / "tables" / name)
+    else:
+        svgs_out = svgs
+    for name, svg in svgs_out.items():
         write_text_atomic(out_dir / "figures" / f"{name}.svg", svg)
 
     sections = [
@@ -594,10 +610,21 @@ def build_report(cohort: pd.DataFrame, *, out_dir, exclusions: pd.DataFrame | No
                 anchor="correlations"),
         section("Figures", _figures_section(svgs), anchor="figures"),
     ]
+    if unc_html is not None:
+        sections.append(section("How sure are the margins? Parameter uncertainty", unc_html,
+                                anchor="uncertainty"))
     _write_page(out_dir, sections, validation, exclusions, left, data, lifts=lifts)
     metrics = _metrics(stats, data, exclusions, validation)
     if lifts is not None:
         metrics["lift_trials"] = int(len(lifts))
+    if uncertainty is not None:
+        f = uncertainty.findings
+        metrics["uncertainty"] = {
+            "draws": uncertainty.meta.get("draws"),
+            "failed_draws": uncertainty.meta.get("failed_draws"),
+            "infeasible_draws": uncertainty.meta.get("infeasible_draws"),
+            "findings": int(len(f)),
+            "findings_surviving": int(f["survives"].astype(bool).sum()) if len(f) else 0}
     write_json_atomic(out_dir / "metrics.json", metrics)
     return metrics
 

@@ -8,10 +8,11 @@ naming the argument and the file). ``main(argv)`` runs it stand-alone
 (``python -m pipeline.report.commands report --cohort ...``).
 
 ``--cohort`` is the only input needed; ``--exclusions`` (exclusions.csv), ``--validation``
-(validation.json) and ``--params`` (the run's params.yaml, for the methods) add their
-sections, and a file that does not exist just leaves its section out (with a note on stderr).
-Outputs under ``--out`` (default ``reports``): report.html, metrics.json, tables/, figures/,
-plots/ (what the pipeline's report stage writes).
+(validation.json), ``--uncertainty`` (the directory of ``trunkstab uncertainty --out``) and
+``--params`` (the run's params.yaml, for the methods) add their sections, and a file that does
+not exist just leaves its section out (with a note on stderr). Outputs under ``--out`` (default
+``reports``): report.html, metrics.json, tables/, figures/, plots/ (what the pipeline's report
+stage writes).
 """
 
 from __future__ import annotations
@@ -26,9 +27,6 @@ from pipeline.errors import UsageError
 __all__ = ["add_report_parser", "run_report", "main"]
 
 
-
-
-
 def add_report_parser(subparsers, parser_class=None) -> None:
     """Register ``report`` on ``subparsers``."""
     r = subparsers.add_parser("report", help="seed 003's cohort statistics and the "
@@ -37,6 +35,8 @@ def add_report_parser(subparsers, parser_class=None) -> None:
                    help="the cohort table (reports/cohort_results.csv)")
     r.add_argument("--exclusions", metavar="CSV", help="exclusions.csv (optional)")
     r.add_argument("--validation", metavar="JSON", help="validation.json (optional)")
+    r.add_argument("--uncertainty", metavar="DIR", help="an uncertainty run's directory "
+                   "(reports/uncertainty; optional)")
     r.add_argument("--out", default="reports", metavar="DIR",
                    help="output directory (default: reports)")
     r.add_argument("--params", metavar="FILE",
@@ -68,7 +68,7 @@ def _inputs(args):
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) \
             as exc:
         raise UsageError(f"--cohort: cannot read {cohort} ({exc})") from None
-    exclusions = validation = params = None
+    exclusions = validation = params = uncertainty = None
     if (p := _optional(args.exclusions, "--exclusions")) is not None:
         try:
             exclusions = pd.read_csv(p, dtype=str).fillna("")
@@ -84,6 +84,13 @@ def _inputs(args):
             raise UsageError(f"--validation: cannot read {p} ({exc})") from None
         if not isinstance(validation, dict):
             raise UsageError(f"--validation: {p} is not a JSON object")
+    if (p := _optional(args.uncertainty, "--uncertainty")) is not None:
+        from pipeline.report.uncertainty import UncertaintyReadError, read_uncertainty
+
+        try:
+            uncertainty = read_uncertainty(p)
+        except UncertaintyReadError as exc:
+            raise UsageError(f"--uncertainty: {exc}") from None
     source = "the packaged defaults (no --params given)"
     if args.params:
         try:
@@ -93,18 +100,18 @@ def _inputs(args):
         source = str(args.params)
     else:
         params = load_params(None)
-    return cohort, df, exclusions, validation, params, source
+    return cohort, df, exclusions, validation, params, source, uncertainty
 
 
 def run_report(args) -> int:
     try:
-        cohort, df, exclusions, validation, params, source = _inputs(args)
+        cohort, df, exclusions, validation, params, source, uncertainty = _inputs(args)
         from pipeline.report.build import build_report, file_digest
 
         try:
             metrics = build_report(
                 df, out_dir=args.out, exclusions=exclusions, validation=validation,
-                params=params, params_source=source,
+                params=params, params_source=source, uncertainty=uncertainty,
                 cohort_source=f"{cohort.as_posix()} (sha256 {file_digest(cohort)}, "
                               f"{len(df)} rows)")
         except ValueError as exc:

@@ -47,12 +47,21 @@ class BatchFailure:
 
 
 def code_fingerprint() -> str:
-    """Hash of the package's source and data files (the checkpoints' code key)."""
+    """Hash of the code a batch runs (the checkpoints' code key): the source of every loaded
+    ``pipeline`` module and the packaged data files those modules declare they read
+    (``DATA_FILES``, the convention of stages/deps.py). Called once the evaluator is
+    imported; files of the package the run cannot reach are neither read nor hashed."""
+    paths = set()
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] != "pipeline" or not getattr(module, "__file__", None):
+            continue
+        paths.add(Path(module.__file__).resolve())
+        for entry in getattr(module, "DATA_FILES", ()):
+            paths.add((PIPELINE_DIR / "data" / entry).resolve())
     h = hashlib.sha1()
-    for path in sorted(PIPELINE_DIR.rglob("*")):
-        if path.suffix in (".py", ".yaml", ".osim") and "__pycache__" not in path.parts:
-            h.update(str(path.relative_to(PIPELINE_DIR)).encode())
-            h.update(path.read_bytes())
+    for path in sorted(paths):
+        h.update(str(path.relative_to(PIPELINE_DIR)).encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
