@@ -24,9 +24,9 @@ import time
 
 import numpy as np
 
+from pipeline.wbv.build import build_seated_model
 from pipeline.wbv.excitation import band_limited_white_noise
 from pipeline.wbv.hht import integrate, linear_system
-from pipeline.wbv.seated import build_seated_model
 from pipeline.wbv.simulate import critical_q_series, simulate
 
 

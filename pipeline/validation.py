@@ -108,7 +108,7 @@ def _in_vivo_rows() -> list[Row]:
 
 
 def _seated_rows() -> list[Row]:
-    from pipeline.wbv.seated import build_seated_model
+    from pipeline.wbv.build import build_seated_model
 
     sm = build_seated_model(posture="erect")
     eq = sm.static_core
@@ -137,11 +137,12 @@ def _seated_rows() -> list[Row]:
 
 def _seated_vibration_rows() -> list[Row]:
     """The seated model's resonance against seeds 000/001 and ISO 5982:2001, from its modes and
-    its frequency response linearised at rest (pipeline.wbv.seated.linear_response: the model is
+    its frequency response linearised at rest (pipeline.wbv.linear.linear_response: the model is
     nearly linear at 0.5-1 m/s^2; docs/wbv.md gives the simulated H1 values, which agree with
     these within one 0.125 Hz bin and 3 % in modulus)."""
+    from pipeline.wbv.build import build_seated_model
+    from pipeline.wbv.linear import natural_frequencies
     from pipeline.wbv.report import linear_peaks
-    from pipeline.wbv.seated import build_seated_model, natural_frequencies
 
     rows = []
     freq_tol = ("ratio 0.8-1.25 (seed 000's values are approximate, for its own FE spine and "

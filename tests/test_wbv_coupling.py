@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from pipeline.anatomy.data import LFB_OSIM
+from pipeline.wbv.build import build_seated_model
 from pipeline.wbv.coupled import CoupledConvergenceError, CoupledStepper
 from pipeline.wbv.excitation import SeatAcceleration, band_limited_white_noise
 from pipeline.wbv.hht import HHTStepper, System, hht_parameters, integrate, linear_system
-from pipeline.wbv.seated import build_seated_model, effective_mass_eigenvalues
+from pipeline.wbv.linear import effective_mass_eigenvalues
 from pipeline.wbv.simulate import simulate
 
 ALPHA = -0.05

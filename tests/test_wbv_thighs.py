@@ -24,15 +24,12 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.wbv.build import build_seated_model
 from pipeline.wbv.commands import main as wbv_main
+from pipeline.wbv.errors import SeatedError
 from pipeline.wbv.excitation import band_limited_white_noise
-from pipeline.wbv.seated import (
-    SeatedError,
-    build_seated_model,
-    linear_response,
-    natural_frequencies,
-    seated_model_data,
-)
+from pipeline.wbv.linear import linear_response, natural_frequencies
+from pipeline.wbv.seated import seated_model_data
 from pipeline.wbv.simulate import frequency_response, simulate
 from pipeline.wbv.spectra import apparent_mass
 from pipeline.wbv.thighs import ThighError, supported_thigh_mass_kg

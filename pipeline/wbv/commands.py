@@ -187,10 +187,12 @@ def _excitation(args, rate_hz: float):
 
 def run_wbv(args) -> int:
     """``trunkstab wbv``."""
+    from pipeline.wbv.build import build_seated_model
     from pipeline.wbv.coupled import CoupledConvergenceError
+    from pipeline.wbv.errors import SeatedError
     from pipeline.wbv.excitation import AccelerationCSVError
     from pipeline.wbv.hht import NewtonConvergenceError
-    from pipeline.wbv.seated import SeatedError, build_seated_model, seated_model_data
+    from pipeline.wbv.seated import seated_model_data
     from pipeline.wbv.simulate import frequency_response, simulate, summary, write_mcap
 
     dt = args.dt_s or float(seated_model_data()["integration"]["dt_s"])
@@ -295,7 +297,9 @@ def run_exposure(args) -> int:
 
 def run_spinal_dose(args) -> int:
     """``trunkstab iso2631 spinal-dose``."""
+    from pipeline.wbv.build import build_seated_model
     from pipeline.wbv.coupled import CoupledConvergenceError
+    from pipeline.wbv.errors import SeatedError
     from pipeline.wbv.excitation import AccelerationCSVError, read_acceleration_csv
     from pipeline.wbv.hht import NewtonConvergenceError
     from pipeline.wbv.iso2631 import (
@@ -303,7 +307,6 @@ def run_spinal_dose(args) -> int:
         seat_acceleration_dose,
         spinal_dose_from_compression,
     )
-    from pipeline.wbv.seated import SeatedError, build_seated_model
     from pipeline.wbv.simulate import simulate
 
     command = "iso2631 spinal-dose"

@@ -3,7 +3,7 @@
 Static seated loads and critical q, natural frequencies, the simulated apparent mass and
 seat-to-head transmissibility under seed 001's white noise at 0.5 and 1.0 m/s^2 (56 s, as its
 measurements), the coupled residual, and the damping decomposition on the linearised model
-(:func:`pipeline.wbv.seated.linear_response`). Nothing here sets a parameter.
+(:func:`pipeline.wbv.linear.linear_response`). Nothing here sets a parameter.
 """
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ import numpy as np
 
 from pipeline.config import merge_params
 from pipeline.stability.trunk import TrunkStability, critical_q
+from pipeline.wbv.build import build_seated_model
 from pipeline.wbv.excitation import amplitude_from_displacement, band_limited_white_noise, sine
-from pipeline.wbv.seated import build_seated_model, linear_response, natural_frequencies
+from pipeline.wbv.linear import linear_response, natural_frequencies
 from pipeline.wbv.simulate import frequency_response, simulate, summary
 
 __all__ = ["static_loads", "linear_peaks", "simulated_peaks", "sine_table", "main"]

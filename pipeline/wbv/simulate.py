@@ -35,7 +35,8 @@ from pipeline.stability.trunk import TrunkStability, critical_q
 from pipeline.wbv.coupled import CoupledStepper
 from pipeline.wbv.excitation import SeatAcceleration
 from pipeline.wbv.hht import HHTStepper, hht_parameters, integrate
-from pipeline.wbv.seated import SeatedModel, natural_frequencies, seated_model_data
+from pipeline.wbv.linear import natural_frequencies
+from pipeline.wbv.seated import SeatedModel, seated_model_data
 from pipeline.wbv.spectra import apparent_mass, peak_frequency, transmissibility
 from pipeline.wbv.thighs import seat_force_n
 
