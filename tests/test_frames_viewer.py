@@ -22,7 +22,7 @@ from pipeline.io.frames_log import FRAMES_TOPICS
 from pipeline.io.mcap_log import read_channel_metadata, read_mcap
 from pipeline.synth.lift import LiftSpec, lift_columns, simulate_lift
 from pipeline.viewer import commands
-from pipeline.viewer.mcap_to_rerun import LOAD_SCALE_M_PER_N
+from pipeline.viewer.style import LOAD_SCALE_M_PER_N
 
 from .rrd_rows import read_rrd
 

@@ -25,7 +25,7 @@ from pipeline.io.mcap_log import McapLog, read_channel_metadata, read_mcap, read
 from pipeline.io.model_log import MODEL_TOPICS, log_model_state
 from pipeline.signals.filters import Channels
 from pipeline.viewer import commands
-from pipeline.viewer.mcap_to_rerun import (
+from pipeline.viewer.style import (
     LOAD_SCALE_M_PER_N,
     MODE_DISPLAY_M,
     MUSCLE_MIN_RADIUS_M,

@@ -179,8 +179,11 @@ def _rerun_on_path() -> None:
 def run_view(args) -> int:
     from pipeline.config import ConfigError
     from pipeline.viewer import frames as vf
-    from pipeline.viewer import mcap_to_rerun as vr
     from pipeline.viewer import wbv as vw
+    from pipeline.viewer.blueprint import default_blueprint
+    from pipeline.viewer.log import log_subject
+    from pipeline.viewer.read import ViewerError, read_subject_log
+    from pipeline.viewer.recording import open_recording, save_recording
 
     try:
         if args.save is not None and not args.save.endswith(".rrd"):
@@ -226,19 +229,19 @@ def run_view(args) -> int:
                 return vw.log_wbv(rec, wlog)
         else:
             if args.save is not None:
-                log = vr.save_recording(mcap, args.save, task=args.task, params=params)
+                log = save_recording(mcap, args.save, task=args.task, params=params)
                 _warn(log.notes)
                 print(f"wrote {args.save}: {log.participant_id}, {len(log.tasks)} task(s) with "
                       f"a model state, {len(log.emg_channels)} EMG channels; open it with: "
                       f"rerun {args.save}")
                 return 0
-            log = vr.read_subject_log(mcap, task=args.task)
+            log = read_subject_log(mcap, task=args.task)
             label = log.participant_id
-            rec, blueprint = vr.open_recording(log), vr.default_blueprint(log)
+            rec, blueprint = open_recording(log), default_blueprint(log)
 
             def send() -> list[str]:
-                return vr.log_subject(rec, log, params=params)
-    except (UsageError, vr.ViewerError, ConfigError) as exc:
+                return log_subject(rec, log, params=params)
+    except (UsageError, ViewerError, ConfigError) as exc:
         print(f"trunkstab view: error: {exc}", file=sys.stderr)
         return 2
     if args.spawn:

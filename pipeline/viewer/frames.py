@@ -29,22 +29,21 @@ import rerun.blueprint as rrb
 
 from pipeline.io.frames_log import SUMMARY_TOPIC
 from pipeline.io.mcap_log import read_channel_metadata
-from pipeline.viewer.mcap_to_rerun import (
-    _EYE_POSITION_M,
-    _EYE_TARGET_M,
-    _GRID_SPACING_M,
-    _GRID_Z_M,
-    _HAND_LOAD,
-    _SILENT,
-    APPLICATION_ID,
+from pipeline.viewer.read import read_topics
+from pipeline.viewer.recording import APPLICATION_ID, write_rrd
+from pipeline.viewer.style import (
     COMPRESSION_RGB,
+    EYE_POSITION_M,
+    EYE_TARGET_M,
+    GRID_SPACING_M,
+    GRID_Z_M,
+    HAND_LOAD,
     LOAD_SCALE_M_PER_N,
     MUSCLE_MIN_RADIUS_M,
     MUSCLE_RADIUS_M_PER_N,
     SHEAR_RGB,
-    _force_colour,
-    read_topics,
-    write_rrd,
+    SILENT,
+    force_colour,
 )
 
 __all__ = ["TRIAL_TIMELINE", "FramesLog", "is_frames_mcap", "read_frames_log", "log_frames",
@@ -164,14 +163,14 @@ def _model(rec, log: FramesLog) -> None:
     rec.send_columns("/loads/hand", indexes=_index(t_h), columns=rr.Arrows3D.columns(
         vectors=_xyz(np.column_stack([np.zeros_like(load), -load * LOAD_SCALE_M_PER_N])),
         origins=np.stack([a[2] for a in arms]), radii=np.full(len(arms), 0.0015),
-        colors=np.tile(_HAND_LOAD, (len(arms), 1))).partition([1] * len(arms)))
+        colors=np.tile(HAND_LOAD, (len(arms), 1))).partition([1] * len(arms)))
     t_m, muscles = log.topics["/frames/muscles"]
     fmax = np.asarray(log.summary["max_force_n"], dtype=float)
     forces = np.array([m["force_n"] for m in muscles], dtype=float)  # (frames, muscles)
     for i, name in enumerate(log.summary["muscle_names"]):
         f = np.nan_to_num(forces[:, i])
         strips = [_xyz(m["path_m"][i]) for m in muscles]
-        colours = [(_force_colour(x / fmax[i]) if x > 0 else _SILENT) for x in f]
+        colours = [(force_colour(x / fmax[i]) if x > 0 else SILENT) for x in f]
         rec.send_columns(f"/muscles/{_esc(name)}", indexes=_index(t_m),
                          columns=rr.LineStrips3D.columns(
                              strips=strips,
@@ -267,12 +266,12 @@ def default_blueprint(log: FramesLog) -> rrb.Blueprint:
         name="trunk over the trial", origin="/",
         contents=["/spine/**", "/muscles/**", "/loads/**"],
         eye_controls=rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital,
-                                       position=[_EYE_POSITION_M[0], _EYE_POSITION_M[1] - 0.1,
-                                                 _EYE_POSITION_M[2] + 0.5],
-                                       look_target=_EYE_TARGET_M, eye_up=[0.0, 1.0, 0.0]),
-        line_grid=rrb.LineGrid3D(visible=True, spacing=_GRID_SPACING_M,
+                                       position=[EYE_POSITION_M[0], EYE_POSITION_M[1] - 0.1,
+                                                 EYE_POSITION_M[2] + 0.5],
+                                       look_target=EYE_TARGET_M, eye_up=[0.0, 1.0, 0.0]),
+        line_grid=rrb.LineGrid3D(visible=True, spacing=GRID_SPACING_M,
                                  plane=rr.components.Plane3D(normal=[0.0, 0.0, 1.0],
-                                                             distance=_GRID_Z_M)))
+                                                             distance=GRID_Z_M)))
     moment = rrb.TimeSeriesView(name="L5-S1 moments (N m)", origin="/l5s1",
                                 contents=["/l5s1/extension_moment_nm",
                                           "/l5s1/inertial_moment_nm"])

@@ -34,14 +34,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from pipeline.io.mcap_log import read_channel_metadata
-from pipeline.viewer.mcap_to_rerun import (
-    APPLICATION_ID,
-    COMPRESSION_RGB,
-    SHEAR_RGB,
-    ViewerError,
-    read_topics,
-    write_rrd,
-)
+from pipeline.viewer.read import ViewerError, read_topics
+from pipeline.viewer.recording import APPLICATION_ID, write_rrd
+from pipeline.viewer.style import COMPRESSION_RGB, SHEAR_RGB
 
 __all__ = ["SIM_TIMELINE", "SUMMARY_TOPIC", "REQUIRED_TOPICS", "LARGEST_MUSCLES", "WbvLog",
            "Series", "is_wbv_mcap", "read_wbv_log", "muscle_groups", "largest_muscles",
