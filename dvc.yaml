@@ -46,6 +46,7 @@ stages:
     - pipeline/synth/raw_signals.py
     - pipeline/synth/recovery.py
     - pipeline/synth/truth.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/deps.py
@@ -203,9 +204,11 @@ stages:
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
+    - pipeline/records.py
     - pipeline/stability/__init__.py
     - pipeline/stability/energy.py
     - pipeline/stability/trunk.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/run.py
@@ -459,8 +462,10 @@ stages:
     - build/scale/sub-40.json
     - build/lift/sub-40
     - pipeline/__init__.py
+    - pipeline/analysis.py
     - pipeline/anatomy/__init__.py
     - pipeline/anatomy/data.py
+    - pipeline/anatomy/posture.py
     - pipeline/anatomy/reference.py
     - pipeline/anatomy/subject.py
     - pipeline/cohort.py
@@ -472,9 +477,20 @@ stages:
     - pipeline/io/__init__.py
     - pipeline/io/atomic.py
     - pipeline/io/osim.py
+    - pipeline/mechanics/__init__.py
+    - pipeline/mechanics/equilibrium.py
+    - pipeline/mechanics/kinematics.py
+    - pipeline/mechanics/passive.py
+    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
+    - pipeline/records.py
+    - pipeline/stability/__init__.py
+    - pipeline/stability/energy.py
+    - pipeline/stability/trunk.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/cohort.py
     - stages/common.py
@@ -615,6 +631,7 @@ stages:
     - pipeline/synth/raw_signals.py
     - pipeline/synth/recovery.py
     - pipeline/synth/truth.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/run.py
@@ -669,6 +686,7 @@ stages:
     - pipeline/uncertainty/sampling.py
     - pipeline/uncertainty/sensitivity.py
     - pipeline/uncertainty/tables.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/run.py
@@ -691,8 +709,10 @@ stages:
     - reports/lift_summary.csv
     - reports/uncertainty
     - pipeline/__init__.py
+    - pipeline/analysis.py
     - pipeline/anatomy/__init__.py
     - pipeline/anatomy/data.py
+    - pipeline/anatomy/posture.py
     - pipeline/anatomy/reference.py
     - pipeline/anatomy/subject.py
     - pipeline/cohort.py
@@ -704,6 +724,12 @@ stages:
     - pipeline/io/__init__.py
     - pipeline/io/atomic.py
     - pipeline/io/osim.py
+    - pipeline/mechanics/__init__.py
+    - pipeline/mechanics/equilibrium.py
+    - pipeline/mechanics/kinematics.py
+    - pipeline/mechanics/passive.py
+    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
@@ -715,9 +741,17 @@ stages:
     - pipeline/report/methods.py
     - pipeline/report/seed003.py
     - pipeline/report/tables.py
+    - pipeline/report/uncertainty.py
+    - pipeline/stability/__init__.py
+    - pipeline/stability/energy.py
+    - pipeline/stability/trunk.py
     - pipeline/stats/__init__.py
     - pipeline/stats/figures.py
     - pipeline/stats/regression.py
+    - pipeline/uncertainty/__init__.py
+    - pipeline/uncertainty/model.py
+    - pipeline/uncertainty/tables.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/report.py
@@ -727,6 +761,7 @@ stages:
     - equilibrium
     - stability
     - ingest.mvc_tasks
+    - uncertainty
     outs:
     - reports/report.html:
         cache: false

@@ -39,12 +39,12 @@ if str(ROOT) not in sys.path:
 
 from benchmarks.common import header, verdict  # noqa: E402
 from pipeline.analysis import analyze_task, subject_model  # noqa: E402
-from pipeline.anatomy.data import ELECTRODES  # noqa: E402
 from pipeline.anatomy.subject import Subject  # noqa: E402
 from pipeline.config import merge_params  # noqa: E402
 from pipeline.frames import analyze_frames  # noqa: E402
 from pipeline.io.frames import read_frames, write_frames_tsv  # noqa: E402
 from pipeline.synth.lift import LiftSpec, lift_columns, simulate_lift  # noqa: E402
+from pipeline.vocabulary import ELECTRODES  # noqa: E402
 
 SUBJECT = Subject(sex="M", age_yr=41.8, height_m=1.73, mass_kg=75.1)
 SUBJECT_ARGS = ["--sex", "M", "--age-yr", "41.8", "--height-m", "1.73", "--mass-kg", "75.1"]

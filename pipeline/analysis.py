@@ -7,8 +7,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from pipeline.anatomy.data import ELECTRODES, trunk_model_data
-from pipeline.anatomy.posture import POSTURES, TaskError, TaskSpec
+from pipeline.anatomy.data import trunk_model_data
+from pipeline.anatomy.posture import TaskError, TaskSpec
 from pipeline.anatomy.reference import ReferenceAnatomy, reference_anatomy
 from pipeline.anatomy.subject import Subject, SubjectModel, build_subject_model
 from pipeline.config import merge_params
@@ -22,6 +22,7 @@ from pipeline.mechanics.equilibrium import (
 from pipeline.mechanics.kinematics import rhythm_angles
 from pipeline.mechanics.paths import PathLayout
 from pipeline.stability.trunk import StabilityResult, trunk_stability
+from pipeline.vocabulary import ELECTRODES, POSTURES
 
 __all__ = ["ELECTRODES", "RECRUITMENTS", "AnalysisError", "TaskAnalysis", "analyze_task",
            "task_spec",
@@ -383,9 +384,12 @@ def equilibrium_record(analysis: TaskAnalysis) -> dict:
             "solver_status": eq.solver_status}
 
 
-def restore_analysis(*, subject: Subject, record: dict, params: dict) -> TaskAnalysis:
-    """The analysis of :func:`equilibrium_record`, without re-solving (no stability yet)."""
-    model, layout = subject_model(subject, params)
+def restore_analysis(*, subject: Subject, record: dict, params: dict,
+                     scaled_model: tuple[SubjectModel, PathLayout] | None = None
+                     ) -> TaskAnalysis:
+    """The analysis of :func:`equilibrium_record`, without re-solving (no stability yet);
+    ``scaled_model`` as in :func:`analyze_task` (None: scaled here)."""
+    model, layout = subject_model(subject, params) if scaled_model is None else scaled_model
     per_muscle = muscle_nemg(model, record["nemg"]) if record["nemg"] is not None else None
     spec = TaskSpec(posture=record["posture"], hand_load_n=record["hand_load_n"],
                     hand_lever_m=record["hand_lever_m"], hand_height_m=record["hand_height_m"])

@@ -14,14 +14,14 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.analysis import ELECTRODES, AnalysisError, analyze_task
-from pipeline.anatomy.posture import POSTURES
+from pipeline.analysis import AnalysisError, analyze_task
 from pipeline.anatomy.subject import Subject, SubjectError
 from pipeline.cli_parser import OneLineParser
 from pipeline.config import ConfigError, load_params
 from pipeline.errors import UsageError
 from pipeline.io.frames import FramesError
 from pipeline.io.osim import OsimError
+from pipeline.vocabulary import ELECTRODES, POSTURES
 
 __all__ = ["main"]
 
@@ -227,9 +227,9 @@ def _print_frames(summary: dict) -> None:
 
 
 def _frames(args) -> int:
-    from pipeline.anatomy.data import ELECTRODES as _ELECTRODES
     from pipeline.frames import analyze_frames
     from pipeline.io.frames import read_frames, write_frames_tsv
+    from pipeline.vocabulary import ELECTRODES as _ELECTRODES
 
     params = load_params(args.params)
     subject = Subject(sex=args.sex, age_yr=args.age_yr, height_m=args.height_m,

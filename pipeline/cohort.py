@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import math
 
-from pipeline.anatomy.data import ELECTRODES, trunk_model_data
+from pipeline.vocabulary import ABDOMINAL_ELECTRODES, BACK_ELECTRODES, ELECTRODES
 
-__all__ = ["COLUMNS", "LIFT_SUMMARY_COLUMNS", "ABDOMINAL_ELECTRODES", "BACK_ELECTRODES",
-           "emg_measures", "task_row"]
+__all__ = ["COLUMNS", "LIFT_SUMMARY_COLUMNS", "emg_measures", "task_row"]
 
 COLUMNS = ("participant_id", "sex", "age_yr", "height_m", "mass_kg", "task", "posture",
            "load_pct", "load_height_m", "external_moment_nm", "emg_back_sum", "emg_abd_sum",
@@ -29,11 +28,6 @@ LIFT_SUMMARY_COLUMNS = (
     "quasi_static_peak_l5s1_compression_n", "quasi_static_peak_l5s1_extension_moment_nm",
     "inertial_moment_rms_nm", "inertial_moment_peak_nm", "error")
 
-ABDOMINAL_ELECTRODES = tuple(sorted({g["electrode"] for g in trunk_model_data()["muscle_groups"]
-                                     if g["role"] == "abdominal"}, key=ELECTRODES.index))
-BACK_ELECTRODES = tuple(e for e in ELECTRODES if e not in ABDOMINAL_ELECTRODES)
-
-
 def emg_measures(nemg: dict[str, float]) -> dict[str, float]:
     """Seed 003 Eq. 5-6: back and abdominal nEMG sums and the EMG coactivity ratio."""
     back = sum(nemg[e] for e in BACK_ELECTRODES)
@@ -43,18 +37,19 @@ def emg_measures(nemg: dict[str, float]) -> dict[str, float]:
             "emg_coactivity": abd / total if total > 0 else math.nan}
 
 
-def task_row(*, participant: dict, task: str, result: dict, nemg: dict[str, float],
-             stability: dict | None, t11_deg: float, s1_deg: float,
-             ingest_flags: list[str]) -> dict:
-    """One row of ``cohort_results.csv`` from the solve result and the stability results.
-    ``external_moment_nm`` is the hand load's moment about L5-S1 (load x horizontal lever),
-    the predictor of seed 003's regressions."""
-    st = stability or {}
+def task_row(*, participant, task: str, solved, stability) -> dict:
+    """One row of ``cohort_results.csv`` (columns :data:`COLUMNS`) from the records of the
+    stages (``pipeline/records.py``): the participant (``ParticipantRecord``), the solved task
+    (``SolvedTask``) and its stability (``StabilityTask``, or None). ``external_moment_nm`` is
+    the hand load's moment about L5-S1 (load x horizontal lever), the predictor of seed 003's
+    regressions."""
+    result, nemg = solved.result, solved.nemg
+    st = stability.to_json() if stability is not None else {}
     ts = st.get("trunk_stiffness_nm_per_rad") or {}
     gains = result.get("electrode_gains") or {}
     row = {
-        **participant, "task": task, "posture": result["task"], "load_pct": result["load_pct"],
-        "load_height_m": result["load_height_m"],
+        **participant.to_json(), "task": task, "posture": result["task"],
+        "load_pct": result["load_pct"], "load_height_m": result["load_height_m"],
         "external_moment_nm": result["hand_load_moment_l5s1_nm"],
         **emg_measures(nemg),
         "force_coactivity": st.get("force_coactivity", result.get("force_coactivity")),
@@ -64,12 +59,12 @@ def task_row(*, participant: dict, task: str, result: dict, nemg: dict[str, floa
         "l5s1_compression_n": result["l5s1_compression_n"],
         "l5s1_shear_n": result["l5s1_shear_n"], "converged": result["converged"],
         "feasible": result["feasible"], "max_residual_nm": result["max_residual_nm"],
-        "stable": st.get("stable"), "q": st.get("q"), "t11_deg": t11_deg, "s1_deg": s1_deg,
-        "iterations": result["iterations"],
-        **{f"nemg_{e}": nemg.get(e) for e in ELECTRODES},
+        "stable": st.get("stable"), "q": st.get("q"), "t11_deg": solved.t11_deg,
+        "s1_deg": solved.s1_deg, "iterations": result["iterations"],
+        **nemg.to_columns(),
         **{f"gain_{e}": (gains.get(e) or {}).get("gain_median") for e in ELECTRODES},
         "l4l5_disc_pressure_mpa": result["levels"][1]["disc_pressure_mpa"],
         "rhythm_prior_at_bound": ";".join(result.get("rhythm_prior_at_bound") or []),
-        "ingest_flags": ";".join(ingest_flags),
+        "ingest_flags": ";".join(solved.ingest_flags),
     }
     return {k: row.get(k) for k in COLUMNS}

@@ -126,7 +126,7 @@ def _validate(params: dict, *, where: str) -> None:
 
 
 def _validate_frames(params: dict, *, where: str) -> None:
-    from pipeline.anatomy.data import ELECTRODES
+    from pipeline.vocabulary import ELECTRODES
 
     fp = params["frames"]
     proxies = fp["electrode_proxies"]

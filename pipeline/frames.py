@@ -41,7 +41,6 @@ from pipeline.analysis import (
     AnalysisError,
     subject_model,
 )
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.anatomy.posture import TaskError, TaskSpec, arm_state
 from pipeline.anatomy.subject import Subject
 from pipeline.io.frames import FramesError, FrameTable
@@ -53,6 +52,7 @@ from pipeline.mechanics.equilibrium import (
 from pipeline.mechanics.inertia import InertialLoads, frame_kinematics, inertial_loads
 from pipeline.mechanics.kinematics import prescribed_pose, rhythm_angles
 from pipeline.stability.trunk import StabilityResult, trunk_stability
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["FrameAnalysis", "TrialAnalysis", "analyze_frames", "electrode_setup",
            "result_columns"]
@@ -201,8 +201,10 @@ def analyze_frames(*, subject: Subject, frames: FrameTable, recruitment: str = "
                    params: dict, dynamic: bool = False, stability_every: int | None = None,
                    q: float | None = None, q_stiffness: float | None = None,
                    warm_start: bool | None = None,
-                   progress: Callable[[int, int], None] | None = None) -> TrialAnalysis:
-    """Analyse every frame of ``frames`` for ``subject`` (module docstring)."""
+                   progress: Callable[[int, int], None] | None = None,
+                   scaled_model: tuple | None = None) -> TrialAnalysis:
+    """Analyse every frame of ``frames`` for ``subject`` (module docstring); ``scaled_model``:
+    the subject's ``(SubjectModel, PathLayout)`` when already built (None: built here)."""
     t_start = time.perf_counter()
     if recruitment not in RECRUITMENTS:
         raise AnalysisError(f"recruitment: '{recruitment}' is not one of "
@@ -213,7 +215,7 @@ def analyze_frames(*, subject: Subject, frames: FrameTable, recruitment: str = "
     fp = params["frames"]
     warm_on = fp["warm_start"] if warm_start is None else bool(warm_start)
     _check_ranges(frames)
-    model, layout = subject_model(subject, params)
+    model, layout = subject_model(subject, params) if scaled_model is None else scaled_model
     nemg, proxied, optimised = electrode_setup(frames, recruitment=recruitment,
                                                proxies=fp["electrode_proxies"])
     electrodes = np.asarray(model.anatomy.muscles.electrodes)

@@ -31,13 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.errors import TrunkstabError
 from pipeline.io.trials import IMU_CHANNELS, Trial, TrialError, load_label_map, load_trial
-from pipeline.paths import HOLD_TASKS, TRIAL_RE, parse_task
+from pipeline.paths import TRIAL_RE
 from pipeline.signals.chain import SignalChain
 from pipeline.signals.emg import channel_quality
 from pipeline.signals.filters import Channels
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS, parse_task
 
 __all__ = ["IngestError", "TrialSignals", "IngestResult", "find_trials", "ingest_subject"]
 

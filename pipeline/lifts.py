@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.anatomy.data import ELECTRODES
+from pipeline.analysis import subject_model
 from pipeline.cohort import LIFT_SUMMARY_COLUMNS
 from pipeline.frames import TrialAnalysis, analyze_frames
 from pipeline.io.frames import FramesError, read_frames
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["LIFT_SUMMARY_COLUMNS", "read_lift_frames", "analyze_lift", "lift_summary",
            "combined_columns"]
@@ -37,16 +38,20 @@ def read_lift_frames(files: dict[str, Path], *, params: dict):
                       "(or .csv) or its _ik.mot")
 
 
-def analyze_lift(subject, files: dict[str, Path], *, params: dict
+def analyze_lift(subject, files: dict[str, Path], *, params: dict, scaled_model=None
                  ) -> tuple[TrialAnalysis, TrialAnalysis]:
-    """(dynamic, quasi-static) analyses of one trial."""
+    """(dynamic, quasi-static) analyses of one trial (``scaled_model``: the subject's
+    ``(SubjectModel, PathLayout)`` when already built; None: built here)."""
     frames = read_lift_frames(files, params=params)
     recruitment = "emg-assisted" if frames.nemg else "min-cubed-stress"
     every = params["frames"]["stability_every"] or None
+    if scaled_model is None:
+        scaled_model = subject_model(subject, params)
     dynamic = analyze_frames(subject=subject, frames=frames, recruitment=recruitment,
-                             params=params, dynamic=True, stability_every=every)
+                             params=params, dynamic=True, stability_every=every,
+                             scaled_model=scaled_model)
     static = analyze_frames(subject=subject, frames=frames, recruitment=recruitment,
-                            params=params, dynamic=False)
+                            params=params, dynamic=False, scaled_model=scaled_model)
     return dynamic, static
 
 

@@ -36,16 +36,11 @@ REPORTS = Path("reports")
 SUBJECTS = Path("subjects")
 
 __all__ = ["BUILD", "REPORTS", "SUBJECTS", "stage_dir", "stage_file", "status_file",
-           "report_file", "HOLD_TASKS", "MVC_TASKS", "TASKS", "POSTURE_LOADS", "task_name",
-           "parse_task",
+           "report_file",
            "participants_file", "participants_sidecar", "subject_dir", "trial_stem",
            "trial_file", "truth_file", "truth_muscles_file", "truth_sidecar", "ingest_dir",
            "ingest_file", "TRIAL_RE", "LIFT_RE", "LIFT_KINDS", "lift_file", "find_lift_trials"]
 
-POSTURE_LOADS = tuple((p, load) for p in ("l5s1", "shoulder", "extended") for load in (0, 5, 10))
-HOLD_TASKS = ("stand",) + tuple(f"{p}{load:02d}" for p, load in POSTURE_LOADS)
-MVC_TASKS = ("mvcflex", "mvcext", "mvclat", "mvcaxial")
-TASKS = HOLD_TASKS + MVC_TASKS
 TRIAL_RE = re.compile(r"^(?P<sub>sub-[A-Za-z0-9]+)_task-(?P<task>[A-Za-z0-9]+)_run-(?P<run>\d+)"
                       r"(?P<suffix>_emg|_motion)?\.(?P<ext>c3d|tsv)$")
 
@@ -83,21 +78,6 @@ def find_lift_trials(subject_dir_: str | Path, participant_id: str
             continue
         found.setdefault((m.group("task"), int(m.group("run"))), {})[m.group("kind")] = path
     return dict(sorted(found.items()))
-
-
-def task_name(posture: str, load_pct: float) -> str:
-    """``task_name("shoulder", 10) == "shoulder10"``; relaxed standing is ``stand``."""
-    return "stand" if posture == "stand" else f"{posture}{int(round(load_pct)):02d}"
-
-
-def parse_task(task: str) -> tuple[str, float]:
-    """``"shoulder10" -> ("shoulder", 10.0)``; ``"stand" -> ("stand", 0.0)``."""
-    if task == "stand":
-        return "stand", 0.0
-    m = re.fullmatch(r"(l5s1|shoulder|extended)(\d\d)", task)
-    if not m:
-        raise ValueError(f"task '{task}': expected stand or <l5s1|shoulder|extended><load %>")
-    return m.group(1), float(m.group(2))
 
 
 def participants_file(root: str | Path) -> Path:

@@ -9,11 +9,12 @@ import json
 
 import numpy as np
 
-from pipeline.analysis import ELECTRODES, analyze_task
+from pipeline.analysis import analyze_task
 from pipeline.anatomy.data import DATA_DIR
 from pipeline.anatomy.subject import Subject, reference_subject
 from pipeline.config import merge_params
 from pipeline.validation import WILKE_SUBJECT
+from pipeline.vocabulary import ELECTRODES
 
 NEMG = json.loads((DATA_DIR / "examples" / "nemg_shoulder10.json").read_text())
 TASKS = [(p, load) for p in ("l5s1", "shoulder", "extended") for load in (0.0, 5.0, 10.0)]

@@ -1,7 +1,8 @@
 """Cohort table: one row per included subject-task, and every exclusion with its reason.
 
 Inputs: per participant ``build/stability/sub-XX/`` and ``build/solve/sub-XX/`` (results and
-status records, which carry upstream exclusions), ``build/scale/sub-XX.json``,
+status records, which carry upstream exclusions), ``build/scale/sub-XX.json`` (read as the
+records of ``pipeline/records.py``),
 ``build/lift/sub-XX/``, ``subjects/participants.tsv``. Outputs: ``reports/cohort_results.csv``
 (columns: ``pipeline.cohort.COLUMNS``), ``reports/exclusions.csv`` (participant_id, task,
 stage, reason; task empty when the whole subject is excluded) and ``reports/lift_summary.csv``
@@ -17,6 +18,7 @@ import pandas as pd
 from pipeline.cohort import COLUMNS, LIFT_SUMMARY_COLUMNS, task_row
 from pipeline.io.atomic import atomic_path
 from pipeline.paths import SUBJECTS, participants_file, report_file, stage_dir, stage_file
+from pipeline.records import ScaleRecord, SolveRecord, StabilityRecord
 from stages.common import COHORT, Target, main_of, read_status
 
 SCOPE = COHORT
@@ -65,19 +67,16 @@ def run(target: Target, params) -> tuple[pd.DataFrame, pd.DataFrame]:
             excluded.append({"participant_id": pid, "task": "", "stage": stage,
                              "reason": status["reason"]})
             continue
-        participant = json.loads(stage_file("scale", pid, "").read_text())["participant"]
-        solved = json.loads(stage_file("solve", pid, "solve.json").read_text())["tasks"]
-        stab = json.loads(stage_file("stability", pid, "stability.json").read_text())["tasks"]
+        participant = ScaleRecord.read(stage_file("scale", pid, "")).participant
+        solved = SolveRecord.read(stage_file("solve", pid, "solve.json")).tasks
+        stab = StabilityRecord.read(stage_file("stability", pid, "stability.json")).tasks
         for task, entry in solved.items():
-            if "error" in entry:
+            if not entry.solved:
                 excluded.append({"participant_id": pid, "task": task, "stage": "solve",
-                                 "reason": entry["error"]})
+                                 "reason": entry.error})
                 continue
-            rows.append(task_row(
-                participant=participant, task=task, result=entry["result"],
-                nemg=entry["record"]["nemg"], stability=stab.get(task),
-                t11_deg=entry["t11_deg"], s1_deg=entry["s1_deg"],
-                ingest_flags=entry["ingest_flags"]))
+            rows.append(task_row(participant=participant, task=task, solved=entry,
+                                 stability=stab.get(task)))
     table = pd.DataFrame(rows, columns=list(COLUMNS))
     exclusions = pd.DataFrame(excluded, columns=["participant_id", "task", "stage", "reason"])
     _csv(table, report_file("cohort_results.csv"))

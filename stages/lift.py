@@ -25,7 +25,7 @@ from pipeline.paths import (
     trial_stem,
 )
 from stages.common import SUBJECT, Target, main_of, require_included
-from stages.solve import subject_of
+from stages.solve import scale_record
 
 SCOPE = SUBJECT
 PARAMS = ("model", "scaling", "equilibrium", "frames", "stability")
@@ -45,12 +45,14 @@ def run(target: Target, params) -> dict:
     out = stage_dir("lift", participant_id)
     require_included(participant_id, "scale")
     trials = {}
-    subject = subject_of(participant_id)
+    scale = scale_record(participant_id)
+    subject, scaled = scale.participant.subject(), scale.model(params)  # once per subject
     for (task, run_no), files in find_lift_trials(subject_dir(SUBJECTS, participant_id),
                                                   participant_id).items():
         stem = trial_stem(participant_id, task, run_no)
         try:
-            dynamic, static = analyze_lift(subject, files, params=params)
+            dynamic, static = analyze_lift(subject, files, params=params,
+                                           scaled_model=scaled)
         except (FramesError, AnalysisError) as exc:  # this trial only: the others go on
             trials[stem] = {"task": task, "run": run_no, "error": str(exc)}
             continue

@@ -24,17 +24,10 @@ from pathlib import Path
 
 from pipeline.config import merge_params
 from pipeline.io.atomic import write_json_atomic
-from pipeline.paths import (
-    HOLD_TASKS,
-    MVC_TASKS,
-    SUBJECTS,
-    lift_file,
-    subject_dir,
-    trial_file,
-    truth_file,
-)
+from pipeline.paths import SUBJECTS, lift_file, subject_dir, trial_file, truth_file
 from pipeline.synth import driver_subjects, lift_tasks, synth_data, synthesize_subject
 from pipeline.synth.recovery import drivers_path
+from pipeline.vocabulary import HOLD_TASKS, MVC_TASKS
 from stages.common import COHORT, Target, cohort, main_of
 from stages.deps import code_deps
 

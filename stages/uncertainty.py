@@ -22,7 +22,7 @@ import pandas as pd
 
 from pipeline.paths import BUILD, report_file
 from pipeline.uncertainty.inputs import UncertaintyError
-from pipeline.uncertainty.run import run_uncertainty, write_outputs
+from pipeline.uncertainty.run import empty_result, run_uncertainty, write_outputs
 from stages.common import COHORT, StageError, Target, main_of
 
 SCOPE = COHORT
@@ -45,7 +45,10 @@ def run(target: Target, params) -> dict:
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise StageError(f"uncertainty: cannot read {cohort_file} ({exc})") from None
     try:
-        result = run_uncertainty(cohort, dict(params), checkpoint_dir=CHECKPOINTS)
+        if cohort.empty:  # every subject excluded: nothing to analyse, the report says why
+            result = empty_result(dict(params), reason="no subject-task in the cohort table")
+        else:
+            result = run_uncertainty(cohort, dict(params), checkpoint_dir=CHECKPOINTS)
     except UncertaintyError as exc:
         raise StageError(f"uncertainty: {exc}") from None
     write_outputs(result, report_file("uncertainty"))

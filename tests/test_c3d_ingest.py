@@ -27,13 +27,13 @@ import shutil
 import numpy as np
 import pytest
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.cli import main
 from pipeline.config import merge_params
 from pipeline.ingest import IngestError, ingest_subject
 from pipeline.io.c3d import read_c3d, write_c3d
 from pipeline.io.trials import IMU_CHANNELS, TrialError, emg_channel_names, load_trial
-from pipeline.paths import HOLD_TASKS, MVC_TASKS, trial_file
+from pipeline.paths import trial_file
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS, MVC_TASKS
 
 PID = "sub-01"
 EMG_HZ, IMU_HZ, SECONDS = 2000.0, 100.0, 5.0

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.io.c3d import C3DError, read_c3d, read_parameters, write_c3d
 from pipeline.io.trials import (
     IMU_CHANNELS,
@@ -17,6 +16,7 @@ from pipeline.io.trials import (
     load_label_map,
     load_trial,
 )
+from pipeline.vocabulary import ELECTRODES
 
 NAMES = emg_channel_names(ELECTRODES)
 REAL = Path(__file__).parent / "data" / "real_c3d" / "20112017_560605v073_01.c3d"

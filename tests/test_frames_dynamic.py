@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from pipeline.analysis import analyze_task, subject_model
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.anatomy.posture import TaskSpec
 from pipeline.frames import analyze_frames
 from pipeline.io.frames import FrameTable
@@ -33,6 +32,7 @@ from pipeline.synth.lift import (
     momentum_moment_nm,
     simulate_lift,
 )
+from pipeline.vocabulary import ELECTRODES
 
 
 def _table(cols: dict, *, source="test") -> FrameTable:

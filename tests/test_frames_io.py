@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.io.frames import FramesError, read_frames, read_table, write_frames_tsv
+from pipeline.vocabulary import ELECTRODES
 
 HEADER = "time_s\tt11_deg\ts1_deg\thand_lever_m\thand_height_m\tload_n"
 

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from pipeline.analysis import analyze_task, subject_model
-from pipeline.anatomy.data import ELECTRODES, LFB_OSIM
+from pipeline.anatomy.data import LFB_OSIM
 from pipeline.anatomy.subject import Subject
 from pipeline.config import ConfigError, merge_params
 from pipeline.frames import analyze_frames
+from pipeline.vocabulary import ELECTRODES
 
 from .test_frames_dynamic import _table
 

@@ -7,16 +7,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.cli import main
 from pipeline.config import merge_params
 from pipeline.ingest import IngestError, ingest_subject
 from pipeline.io.c3d import read_c3d, write_c3d
 from pipeline.io.ingest_out import write_ingest
 from pipeline.io.mcap_log import read_mcap
-from pipeline.paths import HOLD_TASKS, trial_file, truth_file, truth_sidecar
+from pipeline.paths import trial_file, truth_file, truth_sidecar
 from pipeline.signals.filters import envelope
 from pipeline.synth import synthesize_cohort
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS
 
 PARAMS = merge_params(None)
 

@@ -34,11 +34,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.config import merge_params
 from pipeline.ingest import ingest_subject
 from pipeline.io.c3d import write_c3d
-from pipeline.paths import HOLD_TASKS, MVC_TASKS, trial_file
+from pipeline.paths import trial_file
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS, MVC_TASKS
 
 PARAMS = merge_params(None)
 PID = "sub-01"

@@ -25,7 +25,6 @@ import numpy as np
 import pytest
 
 import pipeline.io.trials as trials_mod
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.config import merge_params
 from pipeline.ingest import (
     IngestError,
@@ -37,9 +36,10 @@ from pipeline.ingest import (
 )
 from pipeline.io.c3d import write_c3d
 from pipeline.io.trials import Trial
-from pipeline.paths import HOLD_TASKS, trial_file
+from pipeline.paths import trial_file
 from pipeline.signals.chain import SignalChain
 from pipeline.signals.filters import Channels
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS
 
 PID = "sub-Ab1"  # upper and lower case and a digit: sub-<label>, label alphanumeric
 FS, FS_IMU = 1000.0, 100.0

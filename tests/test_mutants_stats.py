@@ -15,11 +15,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.paths import parse_task
 from pipeline.stats import figures as F
 from pipeline.stats.regression import (
     MARGINS,
-    SEED_TASKS,
     VARIABLES,
     analysis_rows,
     belsley,
@@ -36,6 +34,7 @@ from pipeline.stats.regression import (
     select_predictors,
     unit,
 )
+from pipeline.vocabulary import SEED_TASKS, parse_task
 
 COLUMNS = sorted(set(F.FIG2_VARIABLES) | set(F.FIG4_PARAMETERS) | set(MARGINS))
 

@@ -18,13 +18,11 @@ import pandas as pd
 import pytest
 import statsmodels.formula.api as smf
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.cohort import COLUMNS, LIFT_SUMMARY_COLUMNS, emg_measures
 from pipeline.config import merge_params
-from pipeline.paths import parse_task
 from pipeline.report.build import FIGURES, PLOTS, build_report
 from pipeline.report.commands import main as report_cli
-from pipeline.stats.regression import SEED_TASKS
+from pipeline.vocabulary import ELECTRODES, SEED_TASKS, parse_task
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("summary", "cohort", "methods", "parameters", "regressions", "margins",

@@ -19,8 +19,8 @@ from pipeline.report.uncertainty import (
     UncertaintyReadError,
     read_uncertainty,
 )
-from pipeline.stats.regression import SEED_TASKS
 from pipeline.uncertainty.model import OUTPUTS
+from pipeline.vocabulary import SEED_TASKS
 from tests.test_report import _Tables, synthetic_cohort
 
 TASKS = SEED_TASKS[:3]
@@ -68,8 +68,8 @@ def write_uncertainty_dir(d: Path, *, sobol: bool = True) -> Path:
                       for inp, kept in (("q", True), ("sigma_max_pa", True),
                                         ("emg_noise", False))]
                      ).to_csv(d / "morris.csv", index=False)
-    else:
-        (d / "sobol.csv").write_text("")
+    else:  # as write_outputs writes an empty table
+        pd.DataFrame().to_csv(d / "sobol.csv", index=False)
         (d / "morris.csv").write_text("")
     meta = {"seed": 7, "draws": 8, "sampler": "lhs", "subject_tasks": 6, "analyses": 48,
             "failed_draws": 0, "infeasible_draws": 6, "workers": 2,
@@ -165,3 +165,22 @@ def test_a_broken_directory_is_one_error_naming_the_file(tmp_path, capsys):
                        "--uncertainty", str(udir)]) == 2
     err = capsys.readouterr().err
     assert "--uncertainty" in err and "uncertainty.json: cannot read" in err
+
+
+def test_a_cohort_with_every_subject_excluded_gives_empty_outputs(tmp_path, monkeypatch):
+    """The stage does not fail when there is nothing to analyse: the report reads its empty
+    tables (the pipeline goes on to say why every subject was excluded)."""
+    import shutil
+
+    from pipeline.cohort import COLUMNS
+    from stages import uncertainty
+
+    reports = tmp_path / "reports"
+    reports.mkdir()
+    pd.DataFrame(columns=list(COLUMNS)).to_csv(reports / "cohort_results.csv", index=False)
+    shutil.copy(Path(__file__).resolve().parents[1] / "params.yaml", tmp_path / "params.yaml")
+    monkeypatch.chdir(tmp_path)
+    assert uncertainty.main([]) == 0
+    u = read_uncertainty(reports / "uncertainty")
+    assert u.summary.empty and "participant_id" in u.summary.columns and u.findings.empty
+    assert u.meta["subject_tasks"] == 0 and "no subject-task" in u.meta["note"]

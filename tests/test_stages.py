@@ -13,7 +13,18 @@ import pytest
 from pipeline.cohort import COLUMNS
 from pipeline.io.mcap_log import read_mcap
 from pipeline.io.model_log import MODEL_TOPICS
-from stages import cohort, ingest, lift, report, scale, solve, stability, synth, validate
+from stages import (
+    cohort,
+    ingest,
+    lift,
+    report,
+    scale,
+    solve,
+    stability,
+    synth,
+    uncertainty,
+    validate,
+)
 from stages.workspace import make_workspace
 
 REQUIRED = ["participant_id", "sex", "age_yr", "height_m", "mass_kg", "task", "posture",
@@ -34,6 +45,7 @@ def _all(pids):
         lift.main([pid])
     cohort.main([])
     validate.main([])
+    uncertainty.main([])
     report.main([])
 
 

@@ -27,7 +27,6 @@ from statsmodels.regression.mixed_linear_model import MixedLM
 
 from pipeline.cohort import emg_measures
 from pipeline.stats.regression import (
-    SEED_TASKS,
     TASK_PREDICTORS,
     analysis_rows,
     belsley,
@@ -42,6 +41,7 @@ from pipeline.stats.regression import (
     reml_variance_ratio,
     select_predictors,
 )
+from pipeline.vocabulary import SEED_TASKS
 
 # Kutner et al. (2005) Table 7.1: triceps skinfold X1, thigh circumference X2, midarm
 # circumference X3 (cm), body fat Y (%), 20 healthy females aged 25-34.

@@ -252,9 +252,10 @@ def test_the_cohorts_truth_emg_varies_like_published_emg():
     import scipy.stats as sps
 
     from pipeline.participants import read_participants
-    from pipeline.paths import POSTURE_LOADS, participants_file, task_name
+    from pipeline.paths import participants_file
     from pipeline.synth import _stream
     from pipeline.synth.truth import draw_rotations, subject_truth
+    from pipeline.vocabulary import POSTURE_LOADS, task_name
 
     people = read_participants(participants_file(Path(__file__).parents[1] / "subjects"))
     tasks = [task_name(p, load) for p, load in POSTURE_LOADS]

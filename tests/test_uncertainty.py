@@ -13,7 +13,6 @@ import pandas as pd
 import pytest
 import yaml
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.cli import main as cli_main
 from pipeline.config import default_params, merge_params
 from pipeline.uncertainty import execute
@@ -45,6 +44,7 @@ from pipeline.uncertainty.sensitivity import (
     sobol_indices,
 )
 from pipeline.uncertainty.tables import findings_survival, sensitivity_table, task_table
+from pipeline.vocabulary import ELECTRODES
 
 ROOT = Path(__file__).resolve().parents[1]
 NEMG = json.loads((ROOT / "pipeline/data/examples/nemg_shoulder10.json").read_text())
@@ -55,16 +55,18 @@ ST = SubjectTask(participant_id="sub-01", task="shoulder10", sex="F", age_yr=27.
 
 def _cohort_row(st: SubjectTask) -> dict:
     """The cohort table's row of ``st`` as the pipeline writes it (the nominal analysis)."""
-    from pipeline.analysis import analyze_task
+    from pipeline.analysis import analyze_task, equilibrium_record
     from pipeline.cohort import task_row
-    res = analyze_task(subject=st.subject, posture=st.posture, load_pct=st.load_pct,
-                       nemg=dict(st.nemg), t11_flexion_deg=st.t11_deg,
-                       s1_flexion_deg=st.s1_deg, params=merge_params(None)).to_dict()
-    return task_row(participant={"participant_id": st.participant_id, "sex": st.sex,
-                                 "age_yr": st.age_yr, "height_m": st.height_m,
-                                 "mass_kg": st.mass_kg}, task=st.task, result=res,
-                    nemg=dict(st.nemg), stability=res, t11_deg=st.t11_deg,
-                    s1_deg=st.s1_deg, ingest_flags=[])
+    from pipeline.records import ParticipantRecord, SolvedTask, StabilityTask
+    analysis = analyze_task(subject=st.subject, posture=st.posture, load_pct=st.load_pct,
+                            nemg=dict(st.nemg), t11_flexion_deg=st.t11_deg,
+                            s1_flexion_deg=st.s1_deg, params=merge_params(None))
+    res = analysis.to_dict()
+    return task_row(participant=ParticipantRecord(st.participant_id, st.sex, st.age_yr,
+                                                  st.height_m, st.mass_kg), task=st.task,
+                    solved=SolvedTask(result=res, record=equilibrium_record(analysis),
+                                      t11_deg=st.t11_deg, s1_deg=st.s1_deg),
+                    stability=StabilityTask.from_analysis(res))
 
 # ----------------------------------------------------------------------- declared inputs
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ["DATA_DIR", "LFB_OSIM", "ELECTRODES", "trunk_model_data"]
+__all__ = ["DATA_DIR", "LFB_OSIM", "trunk_model_data"]
 
 DATA_DIR = Path(str(resources.files("pipeline") / "data"))
 LFB_OSIM = DATA_DIR / "lfb" / "lumbarModel_unscaled.osim"
@@ -23,7 +23,3 @@ def trunk_model_data(path: str | None = None) -> dict:
     file = Path(path) if path else DATA_DIR / "trunk_model.yaml"
     with open(file, encoding="utf-8") as fh:
         return yaml.safe_load(fh)
-
-
-# The seven surface electrodes (seed 003), left/right averaged: the keys of every nEMG table.
-ELECTRODES: tuple[str, ...] = tuple(trunk_model_data()["electrodes"])

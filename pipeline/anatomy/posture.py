@@ -30,10 +30,10 @@ import numpy as np
 
 from pipeline.anatomy.data import trunk_model_data
 from pipeline.errors import TrunkstabError
+from pipeline.vocabulary import POSTURES
 
-__all__ = ["POSTURES", "TaskError", "TaskSpec", "ArmState", "arm_state"]
+__all__ = ["TaskError", "TaskSpec", "ArmState", "arm_state"]
 
-POSTURES = ("stand", "l5s1", "shoulder", "extended")
 
 
 class TaskError(TrunkstabError, ValueError):

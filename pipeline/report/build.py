@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.cohort import ABDOMINAL_ELECTRODES, BACK_ELECTRODES
 from pipeline.config import default_params
 from pipeline.io.atomic import atomic_path, write_json_atomic, write_text_atomic
 from pipeline.report.gains import gain_summary, gains_section
@@ -44,6 +43,7 @@ from pipeline.stats.regression import (
     label,
     unit,
 )
+from pipeline.vocabulary import ABDOMINAL_ELECTRODES, BACK_ELECTRODES
 
 __all__ = ["FIGURES", "PLOTS", "build_report", "file_digest"]
 

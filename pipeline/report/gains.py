@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.report.html import table
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["RESPECTED", "gain_summary", "gains_section"]
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-from pipeline.cohort import ABDOMINAL_ELECTRODES, BACK_ELECTRODES
 from pipeline.report.html import esc, table
 from pipeline.stats.regression import BKW_CONDITION_INDEX, BKW_PROPORTION, COLLINEARITY_R
+from pipeline.vocabulary import ABDOMINAL_ELECTRODES, BACK_ELECTRODES
 
 __all__ = ["methods_html", "emg_methods_rows"]
 

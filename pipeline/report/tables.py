@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pipeline.paths import parse_task
 from pipeline.report import seed003
 from pipeline.stats.figures import task_means
 from pipeline.stats.regression import (
@@ -17,7 +16,6 @@ from pipeline.stats.regression import (
     MARGINS,
     MODEL_OUTCOMES,
     PARAMETER_PREDICTORS,
-    SEED_TASKS,
     STABILITY_OUTCOMES,
     TASK_PREDICTORS,
     Belsley,
@@ -30,6 +28,7 @@ from pipeline.stats.regression import (
     ols_fit,
     select_predictors,
 )
+from pipeline.vocabulary import SEED_TASKS, parse_task
 
 __all__ = ["TABLES", "BOOTSTRAP", "CohortStats", "cohort_statistics", "csv_tables",
            "fits_frame", "side_by_side"]

@@ -20,10 +20,12 @@ import pandas as pd
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from pipeline.errors import TrunkstabError
 from pipeline.report.html import esc, figure, table
 from pipeline.stats import figures as F
-from pipeline.stats.regression import SEED_TASKS, label
+from pipeline.stats.regression import label
 from pipeline.uncertainty.tables import sensitivity_table, task_table
+from pipeline.vocabulary import SEED_TASKS
 
 __all__ = ["UncertaintyTables", "UncertaintyReadError", "read_uncertainty",
            "uncertainty_section", "INTERVAL_OUTPUTS"]
@@ -37,7 +39,7 @@ _FILES = {"summary": "summary.csv", "findings": "findings.csv",
           "coefficients": "coefficients.csv", "sobol": "sobol.csv", "morris": "morris.csv"}
 
 
-class UncertaintyReadError(ValueError):
+class UncertaintyReadError(TrunkstabError, ValueError):
     """An uncertainty output that cannot be read (names the file)."""
 
 
@@ -59,7 +61,9 @@ def read_uncertainty(directory) -> UncertaintyTables:
     for key, name in _FILES.items():
         path = directory / name
         try:
-            frames[key] = pd.read_csv(path) if path.stat().st_size else pd.DataFrame()
+            frames[key] = pd.read_csv(path)
+        except pd.errors.EmptyDataError:  # a table without rows or columns (no Sobol run)
+            frames[key] = pd.DataFrame()
         except FileNotFoundError:
             raise UncertaintyReadError(f"{path}: missing (run the uncertainty stage or "
                                        "trunkstab uncertainty)") from None

@@ -26,8 +26,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pipeline.paths import parse_task
-from pipeline.stats.regression import MARGINS, SEED_TASKS, label, unit
+from pipeline.stats.regression import MARGINS, label, unit
+from pipeline.vocabulary import HOLD_POSTURES as POSTURES
+from pipeline.vocabulary import SEED_TASKS, parse_task
 
 __all__ = ["FIG2_VARIABLES", "FIG4_PARAMETERS", "task_means", "fig_task_means",
            "fig_load_means", "fig_margins_vs_parameters", "to_svg", "render", "data_uri",
@@ -38,7 +39,6 @@ FIG4_PARAMETERS = ("force_coactivity", "trunk_stiffness_second", "trunk_stiffnes
                    "emg_back_sum")
 COLORS = {"F": "#d55e00", "M": "#0072b2"}        # colour-blind safe (Okabe-Ito)
 SEX_NAMES = {"F": "female", "M": "male"}
-POSTURES = ("l5s1", "shoulder", "extended")
 POSTURE_NAMES = {"l5s1": "at L5-S1 height", "shoulder": "at shoulder height",
                  "extended": "arms extended"}
 GROUP_NAMES = {"l5s1": "L5-S1", "shoulder": "shoulder", "extended": "extended"}

@@ -33,10 +33,10 @@ from scipy.optimize import minimize_scalar
 from statsmodels.regression.linear_model import OLS
 from statsmodels.regression.mixed_linear_model import MixedLM, MixedLMParams
 
-from pipeline.cohort import ABDOMINAL_ELECTRODES, BACK_ELECTRODES, emg_measures
-from pipeline.paths import HOLD_TASKS
+from pipeline.cohort import emg_measures
+from pipeline.vocabulary import ABDOMINAL_ELECTRODES, BACK_ELECTRODES, SEED_TASKS
 
-__all__ = ["SEX_CODES", "SEED_TASKS", "VARIABLES", "TASK_PREDICTORS", "EMG_OUTCOMES",
+__all__ = ["SEX_CODES", "VARIABLES", "TASK_PREDICTORS", "EMG_OUTCOMES",
            "MODEL_OUTCOMES", "STABILITY_OUTCOMES", "MARGINS", "PARAMETER_PREDICTORS",
            "CORRELATION_VARIABLES", "COLLINEARITY_R", "Fit", "Belsley", "Selection",
            "derived_parameters", "analysis_rows", "ols_fit", "mixed_fit", "reml_variance_ratio",
@@ -48,7 +48,6 @@ __all__ = ["SEX_CODES", "SEED_TASKS", "VARIABLES", "TASK_PREDICTORS", "EMG_OUTCO
 SEX_CODES = {"F": 1, "M": 2}
 # The nine hold tasks of seed 003 (three positions x three hand loads); relaxed standing is
 # the rotations' reference, not a task of the statistics.
-SEED_TASKS = tuple(t for t in HOLD_TASKS if t != "stand")
 
 # name -> (label, unit); "1" for dimensionless ratios; nEMG is a fraction of the MVC envelope.
 VARIABLES: dict[str, tuple[str, str]] = {

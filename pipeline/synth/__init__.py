@@ -19,14 +19,12 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from pipeline.anatomy.data import DATA_DIR, ELECTRODES
+from pipeline.anatomy.data import DATA_DIR
 from pipeline.anatomy.subject import Subject
 from pipeline.io.atomic import atomic_path, write_json_atomic
 from pipeline.io.c3d import write_c3d
 from pipeline.participants import Participant, read_participants, write_participants
 from pipeline.paths import (
-    HOLD_TASKS,
-    MVC_TASKS,
     lift_file,
     participants_file,
     trial_file,
@@ -44,6 +42,7 @@ from pipeline.synth.raw_signals import (
     imu_points,
 )
 from pipeline.synth.truth import QUANTITIES, SubjectTruth, draw_rotations, subject_truth
+from pipeline.vocabulary import ELECTRODES, HOLD_TASKS, MVC_TASKS
 
 __all__ = ["synth_data", "draw_participants", "synthesize_subject", "synthesize_cohort",
            "expected_nemg", "driver_subjects", "lift_tasks", "write_lifts"]

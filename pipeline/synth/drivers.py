@@ -15,12 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.anatomy.data import ELECTRODES
-from pipeline.paths import POSTURE_LOADS, task_name
 from pipeline.synth.forward import DIFFERENCES
 from pipeline.synth.raw_signals import envelope_level
 from pipeline.synth.recovery import drivers_path as drivers_file
 from pipeline.synth.truth import SubjectTruth, subject_truth
+from pipeline.vocabulary import ELECTRODES, POSTURE_LOADS, task_name
 
 __all__ = ["VARIANTS", "drivers_file", "perfect_nemg", "truth_electrode_forces",
            "driver_rows"]

@@ -38,8 +38,8 @@ from pipeline.anatomy.subject import Subject
 from pipeline.mechanics.equilibrium import build_task, solve_equilibrium
 from pipeline.mechanics.kinematics import rhythm_angles
 from pipeline.mechanics.paths import PathLayout
-from pipeline.paths import parse_task
 from pipeline.stability.trunk import trunk_stability
+from pipeline.vocabulary import parse_task
 
 __all__ = ["DIFFERENCES", "ABDOMINAL_GROUPS", "ForwardDraws", "draw_forward", "truth_params",
            "truth_model", "activation_of_excitation", "excitation_of_activation",

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from pipeline.anatomy.data import ELECTRODES
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["recovery_table", "recovery_summary", "lift_recovery"]
 

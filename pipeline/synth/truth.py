@@ -10,13 +10,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.anatomy.subject import Subject
-from pipeline.paths import HOLD_TASKS, parse_task
 from pipeline.synth.forward import (
     DIFFERENCES,
     ForwardDraws,
     solve_forward_task,
     truth_model,
 )
+from pipeline.vocabulary import HOLD_TASKS, parse_task
 
 __all__ = ["TaskTruth", "SubjectTruth", "draw_rotations", "subject_truth", "QUANTITIES"]
 

@@ -19,8 +19,9 @@ import numpy as np
 import yaml
 from scipy import stats as sps
 
-from pipeline.anatomy.data import DATA_DIR, ELECTRODES, trunk_model_data
+from pipeline.anatomy.data import DATA_DIR, trunk_model_data
 from pipeline.errors import TrunkstabError
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["UncertaintyError", "Distribution", "InputDecl", "InputSpace", "Settings",
            "LEVELS", "DISTS", "KNOWN_INPUTS", "load_inputs", "settings_from_params",

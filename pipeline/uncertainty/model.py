@@ -27,10 +27,10 @@ import numpy as np
 import pandas as pd
 
 from pipeline.analysis import NEMG_MAX, analyze_task, subject_model
-from pipeline.anatomy.data import ELECTRODES, trunk_model_data
+from pipeline.anatomy.data import trunk_model_data
 from pipeline.anatomy.subject import Subject, _passive, reference_subject
 from pipeline.mechanics.paths import PathLayout
-from pipeline.paths import parse_task
+from pipeline.vocabulary import ELECTRODES, parse_task
 
 __all__ = ["OUTPUTS", "RECORDED", "SubjectTask", "subject_tasks_from_cohort", "draw_params",
            "perturbed_model", "draw_nemg", "evaluate", "evaluate_safe", "nominal_values"]

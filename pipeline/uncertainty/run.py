@@ -50,7 +50,7 @@ from pipeline.uncertainty.tables import (
 )
 
 __all__ = ["UncertaintyResult", "run_uncertainty", "write_outputs", "analysis_points",
-           "cohort_draws", "OUTPUT_FILES"]
+           "cohort_draws", "OUTPUT_FILES", "empty_result"]
 
 OUTPUT_FILES = ("draws.parquet", "summary.csv", "coefficients.csv", "findings.csv",
                 "refits.csv", "sobol.csv", "morris.csv", "uncertainty.json")
@@ -213,6 +213,28 @@ def _run(client, rows, sts, table, space, base, s: Settings, *, checkpoint_dir, 
         findings=findings, sobol=pd.concat(sobols, ignore_index=True) if sobols
         else pd.DataFrame(), morris=pd.concat(morrises, ignore_index=True) if morrises
         else pd.DataFrame(), meta=meta)
+
+
+# the columns of the tables that a reader needs even when they are empty (the report)
+SUMMARY_COLUMNS = ("participant_id", "task", "output", "nominal", "median", "lo", "hi",
+                   "n_draws", "n_used", "n_failed", "n_infeasible", "n_unstable")
+FINDINGS_COLUMNS = ("key", "kind", "x", "y", "claim", "seed_sign", "seed_significant",
+                    "nominal", "nominal_has_seed_sign", "draws", "share_seed_sign",
+                    "share_significant", "survives", "rule", "headline")
+
+
+def empty_result(params: dict, *, reason: str) -> UncertaintyResult:
+    """The outputs of a run with nothing to analyse (every subject excluded upstream): empty
+    tables with their columns, and ``reason`` in the record, so the stages after it go on."""
+    s = settings_from_params(params)
+    return UncertaintyResult(
+        draws=pd.DataFrame(), summary=pd.DataFrame(columns=list(SUMMARY_COLUMNS)),
+        refits=pd.DataFrame(), coefficients=pd.DataFrame(),
+        findings=pd.DataFrame(columns=list(FINDINGS_COLUMNS)), sobol=pd.DataFrame(),
+        morris=pd.DataFrame(),
+        meta={"seed": s.seed, "draws": s.draws, "sampler": s.sampler, "subject_tasks": 0,
+              "analyses": 0, "failed_draws": 0, "infeasible_draws": 0, "workers": 0,
+              "threads": 0, "note": reason})
 
 
 def _csv(df: pd.DataFrame, path: Path) -> None:

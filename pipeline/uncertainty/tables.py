@@ -21,7 +21,6 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from pipeline.anatomy.data import ELECTRODES
 from pipeline.report import seed003
 from pipeline.report.tables import TABLES
 from pipeline.stats.regression import (
@@ -32,6 +31,7 @@ from pipeline.stats.regression import (
     ols_fit,
 )
 from pipeline.uncertainty.model import OUTPUTS, RECORDED
+from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["subject_task_summary", "draw_cohort", "refit_draws", "coefficient_stability",
            "findings_survival", "task_table", "sensitivity_table", "ALPHA"]

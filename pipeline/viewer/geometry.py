@@ -112,7 +112,7 @@ class Placed:
 def place(geo: Geometry, state: TaskState, pose) -> Placed:
     from pipeline.anatomy.posture import TaskError, TaskSpec, arm_state
     from pipeline.mechanics.kinematics import level_frames
-    from pipeline.paths import parse_task
+    from pipeline.vocabulary import parse_task
 
     anat = geo.anatomy
     frames = level_frames(anat, pose, beam_offset_m=geo.model.beam_offset_m)

@@ -36,7 +36,7 @@ def margin_text(summary: dict, key: str) -> str:
 
 
 def summary_markdown(log: SubjectLog, state: TaskState) -> str:
-    from pipeline.paths import parse_task
+    from pipeline.vocabulary import parse_task
 
     s = state.summary
     ts = s.get("trunk_stiffness_nm_per_rad") or {}

@@ -31,6 +31,7 @@ stages:
     - pipeline/signals/chain.py
     - pipeline/signals/emg.py
     - pipeline/signals/filters.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/ingest.py
@@ -71,9 +72,11 @@ stages:
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
+    - pipeline/records.py
     - pipeline/stability/__init__.py
     - pipeline/stability/energy.py
     - pipeline/stability/trunk.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/run.py
@@ -118,9 +121,11 @@ stages:
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
+    - pipeline/records.py
     - pipeline/stability/__init__.py
     - pipeline/stability/energy.py
     - pipeline/stability/trunk.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/run.py
@@ -172,9 +177,11 @@ stages:
     - pipeline/params.py
     - pipeline/participants.py
     - pipeline/paths.py
+    - pipeline/records.py
     - pipeline/stability/__init__.py
     - pipeline/stability/energy.py
     - pipeline/stability/trunk.py
+    - pipeline/vocabulary.py
     - stages/__init__.py
     - stages/common.py
     - stages/lift.py
