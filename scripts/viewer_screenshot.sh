@@ -56,7 +56,7 @@ cleanup() {
 }
 trap cleanup EXIT
 
-PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" "$py" -m pipeline.viewer.commands view \
+PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}" "$py" -m pipeline.cli.view view \
     --root "$root" --subject "$subject" --task "$task" --serve-web \
     --web-port "$web_port" --grpc-port "$grpc_port" --serve-seconds "$((wait_s + 60))" \
     >"$tmp/server.log" 2>&1 &

@@ -74,7 +74,7 @@ def _listeners(ports: set[int]) -> set[tuple[str, int]]:
 
 def _serve(mcap: Path, *extra: str):
     web, grpc = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline.viewer.commands", "view",
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli.view", "view",
                              "--mcap", str(mcap), "--serve-web", "--serve-seconds", "60",
                              "--web-port", str(web), "--grpc-port", str(grpc), *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -116,7 +116,7 @@ def test_bind_shares_on_purpose_with_a_warning(mcap):
 
 
 def test_bind_must_be_an_ip_address(mcap, capsys):
-    from pipeline.viewer.commands import main
+    from pipeline.cli.view import main
 
     assert main(["view", "--mcap", str(mcap), "--serve-web", "--bind", "lab-pc"]) == 2
     assert "--bind: 'lab-pc' is not an IP address" in capsys.readouterr().err

@@ -16,12 +16,12 @@ import pytest
 from pipeline.analysis import subject_model
 from pipeline.anatomy.subject import Subject
 from pipeline.cli import main
+from pipeline.cli import view as view_cli
 from pipeline.config import merge_params
 from pipeline.io.frames import write_frames_tsv
 from pipeline.io.frames_log import FRAMES_TOPICS
 from pipeline.io.mcap_log import read_channel_metadata, read_mcap
 from pipeline.synth.lift import LiftSpec, lift_columns, simulate_lift
-from pipeline.viewer import commands
 from pipeline.viewer.style import LOAD_SCALE_M_PER_N
 
 from .rrd_rows import read_rrd
@@ -42,7 +42,7 @@ def written(tmp_path_factory):
     table, mcap, rrd = out / "lift_out.tsv", out / "lift.mcap", out / "lift.rrd"
     assert main(["frames", str(frames), *SUBJECT_ARGS, "--dynamic", "--stability-every", "3",
                  "--out", str(table), "--mcap", str(mcap)]) == 0
-    assert commands.main(["view", "--mcap", str(mcap), "--save", str(rrd)]) == 0
+    assert view_cli.main(["view", "--mcap", str(mcap), "--save", str(rrd)]) == 0
     with open(table, newline="") as fh:
         rows = list(csv.DictReader(fh, delimiter="\t"))
     return rows, mcap, rrd
@@ -85,6 +85,6 @@ def test_the_recording_plots_the_tables_values_on_the_trial_time(written):
 
 def test_view_refuses_a_task_for_a_frames_mcap(written, capsys, tmp_path):
     _, mcap, _ = written
-    code = commands.main(["view", "--mcap", str(mcap), "--task", "shoulder10", "--save",
+    code = view_cli.main(["view", "--mcap", str(mcap), "--task", "shoulder10", "--save",
                           str(tmp_path / "x.rrd")])
     assert code == 2 and "is a frames MCAP" in capsys.readouterr().err

@@ -1,8 +1,10 @@
-"""Import layering: the file readers and writers of pipeline/io/ import no domain module.
+"""Import layering: the file readers and writers of pipeline/io/ import no domain module, and
+no module outside the command line (pipeline/cli/) imports it.
 
 pipeline/io/ holds formats (C3D, OpenSim, MCAP, frames tables, atomic writes); the domain
 (pipeline/ingest.py, pipeline/anatomy/, the analysis, the mechanics...) builds on them, never
-the other way round. Checked on the source (every import statement, lazy ones included).
+the other way round; pipeline/cli/ (and ``python -m pipeline``) builds on the domain. Checked on
+the source (every import statement, lazy ones included).
 """
 
 from __future__ import annotations
@@ -32,6 +34,19 @@ def test_io_modules_import_no_domain_module():
         other = {m for m in found if not m.startswith("pipeline.io") and m not in ALLOWED}
         if domain or other:
             bad[name] = sorted(domain | other)
+    assert not bad, bad
+
+
+def test_no_domain_module_imports_the_command_line():
+    bad = {}
+    for path in sorted((ROOT / "pipeline").rglob("*.py")):
+        name = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        if name in ("pipeline.cli", "pipeline.__main__") or name.startswith("pipeline.cli."):
+            continue
+        found = {m for m in imported_modules(name)
+                 if m == "pipeline.cli" or m.startswith("pipeline.cli.")}
+        if found:
+            bad[name] = sorted(found)
     assert not bad, bad
 
 

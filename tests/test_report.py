@@ -18,10 +18,10 @@ import pandas as pd
 import pytest
 import statsmodels.formula.api as smf
 
+from pipeline.cli.report import main as report_cli
 from pipeline.cohort import COLUMNS, LIFT_SUMMARY_COLUMNS, emg_measures
 from pipeline.config import merge_params
 from pipeline.report.build import FIGURES, PLOTS, build_report
-from pipeline.report.commands import main as report_cli
 from pipeline.vocabulary import ELECTRODES, SEED_TASKS, parse_task
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -22,8 +22,8 @@ import statsmodels.formula.api as smf
 from scipy import stats as sps
 from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
+from pipeline.cli.report import main as report_cli
 from pipeline.cohort import COLUMNS
-from pipeline.report.commands import main as report_cli
 from pipeline.report.seed003 import FINDINGS
 
 # --- the generating model ----------------------------------------------------------------------

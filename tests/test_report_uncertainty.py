@@ -11,9 +11,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from pipeline.cli.report import main as report_cli
 from pipeline.config import merge_params
 from pipeline.report.build import build_report
-from pipeline.report.commands import main as report_cli
 from pipeline.report.uncertainty import (
     INTERVAL_OUTPUTS,
     UncertaintyReadError,

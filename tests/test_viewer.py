@@ -19,12 +19,12 @@ from mcap.reader import make_reader
 
 from pipeline.analysis import analyze_task
 from pipeline.anatomy.subject import Subject
+from pipeline.cli import view as view_cli
 from pipeline.ingest import IngestResult, TrialSignals
 from pipeline.io.ingest_out import log_signals
 from pipeline.io.mcap_log import McapLog, read_channel_metadata, read_mcap, read_mcap_metadata
 from pipeline.io.model_log import MODEL_TOPICS, log_model_state
 from pipeline.signals.filters import Channels
-from pipeline.viewer import commands
 from pipeline.viewer.style import (
     LOAD_SCALE_M_PER_N,
     MODE_DISPLAY_M,
@@ -106,7 +106,7 @@ def _temporal(rows: list[dict]) -> list[dict]:
 @pytest.fixture(scope="module")
 def rrd(mcap_file, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("rrd") / "all.rrd"
-    assert commands.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
+    assert view_cli.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
     return out
 
 
@@ -290,7 +290,7 @@ def test_results_panel(rows, source):
 
 def test_one_task(mcap_file, source, tmp_path):
     out = tmp_path / "one.rrd"
-    assert commands.main(["view", "--mcap", str(mcap_file), "--task", "l5s100",
+    assert view_cli.main(["view", "--mcap", str(mcap_file), "--task", "l5s100",
                           "--save", str(out)]) == 0
     rows = _read_rrd(out)
     t_task = source["/model/summary"][1][0]
@@ -309,7 +309,7 @@ def test_content_is_deterministic(mcap_file, tmp_path):
     digests = []
     for k in range(2):
         out = tmp_path / f"run{k}.rrd"
-        assert commands.main(["view", "--mcap", str(mcap_file), "--task", "shoulder10",
+        assert view_cli.main(["view", "--mcap", str(mcap_file), "--task", "shoulder10",
                               "--save", str(out)]) == 0
         rows = _read_rrd(out)
         digests.append({e: sorted(json.dumps({c: v for c, v in r.items()
@@ -325,11 +325,11 @@ def test_content_is_deterministic(mcap_file, tmp_path):
 
 
 def _parser():
-    from pipeline.cli import _Parser
+    from pipeline.cli.parser import OneLineParser
 
-    parser = _Parser(prog="trunkstab")
-    commands.add_view_parser(parser.add_subparsers(dest="command", required=True,
-                                                   parser_class=_Parser), _Parser)
+    parser = OneLineParser(prog="trunkstab")
+    view_cli.add_parser(parser.add_subparsers(dest="command", required=True,
+                                              parser_class=OneLineParser), OneLineParser)
     return parser
 
 
@@ -344,7 +344,7 @@ def _run(argv, capsys):
 
 
 def test_subject_under_root(mcap_file, tmp_path, capsys):
-    target = commands.subject_mcap(tmp_path, PID)
+    target = view_cli.subject_mcap(tmp_path, PID)
     target.parent.mkdir(parents=True)
     target.write_bytes(mcap_file.read_bytes())
     out = tmp_path / "s.rrd"

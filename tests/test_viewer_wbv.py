@@ -17,9 +17,9 @@ import pytest
 import yaml
 
 from pipeline.anatomy.data import DATA_DIR
+from pipeline.cli import view as view_cli
+from pipeline.cli import wbv as wbv_cli
 from pipeline.io.mcap_log import read_mcap
-from pipeline.viewer import commands
-from pipeline.wbv import commands as wbv_commands
 
 from .rrd_rows import read_rrd
 
@@ -28,9 +28,9 @@ LEVELS = ("L5S1", "L4L5", "L3L4", "L2L3", "L1L2", "T12L1")
 
 
 def _wbv_run(out: Path, muscles: str) -> Path:
-    code = wbv_commands.main(["wbv", "--excitation", "white-noise", "--duration-s",
-                              f"{DURATION_S:g}", "--band-hz", "1", "15", "--muscles", muscles,
-                              "--out", str(out)])
+    code = wbv_cli.main(["wbv", "--excitation", "white-noise", "--duration-s",
+                         f"{DURATION_S:g}", "--band-hz", "1", "15", "--muscles", muscles,
+                         "--out", str(out)])
     assert code == 0
     return out / "wbv.mcap"
 
@@ -81,7 +81,7 @@ def _times(rows: list[dict]) -> list[int]:
 @pytest.fixture(scope="module")
 def rrd(mcap_file, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("wbv_rrd") / "wbv.rrd"
-    assert commands.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
+    assert view_cli.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
     return out
 
 
@@ -228,7 +228,7 @@ def test_results_panel(rows, source):
 def test_passive_run(passive_mcap, tmp_path, capsys):
     """No /wbv/muscles: no muscle entities or views; critical q is null (NaN) throughout."""
     out = tmp_path / "passive.rrd"
-    assert commands.main(["view", "--mcap", str(passive_mcap), "--save", str(out)]) == 0
+    assert view_cli.main(["view", "--mcap", str(passive_mcap), "--save", str(out)]) == 0
     assert capsys.readouterr().err == ""  # expected gaps are notes, not warnings
     rows = _read_rrd(out)
     source = _source(passive_mcap)
@@ -247,7 +247,7 @@ def test_content_is_deterministic(mcap_file, tmp_path):
     digests, ids = [], []
     for k in range(2):
         out = tmp_path / f"run{k}.rrd"
-        assert commands.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
+        assert view_cli.main(["view", "--mcap", str(mcap_file), "--save", str(out)]) == 0
         ids.append(RrdReader(out).recordings()[0].recording_id)
         digests.append({e: sorted(json.dumps({c: v for c, v in r.items()
                                               if c != "rerun.controls.RowId"},
@@ -263,11 +263,11 @@ def test_content_is_deterministic(mcap_file, tmp_path):
 
 
 def _run(argv, capsys):
-    from pipeline.cli import _Parser
+    from pipeline.cli.parser import OneLineParser
 
-    parser = _Parser(prog="trunkstab")
-    commands.add_view_parser(parser.add_subparsers(dest="command", required=True,
-                                                   parser_class=_Parser), _Parser)
+    parser = OneLineParser(prog="trunkstab")
+    view_cli.add_parser(parser.add_subparsers(dest="command", required=True,
+                                              parser_class=OneLineParser), OneLineParser)
     try:
         args = parser.parse_args(argv)
         code = args.run(args)
@@ -294,7 +294,7 @@ def test_save_message(mcap_file, tmp_path, capsys):
 def test_subject_and_task_do_not_apply(argv, message, mcap_file, tmp_path, capsys,
                                        monkeypatch):
     monkeypatch.chdir(tmp_path)
-    target = commands.subject_mcap(".", "sub-01")
+    target = view_cli.subject_mcap(".", "sub-01")
     target.parent.mkdir(parents=True)
     target.write_bytes(mcap_file.read_bytes())
     names = {"WBV": str(mcap_file), "SUBJECT_MCAP": str(target)}

@@ -18,10 +18,10 @@ import pytest
 from scipy.integrate import quad
 
 from pipeline.anatomy.data import LFB_OSIM
+from pipeline.cli.wbv import main as wbv_main
 from pipeline.mechanics.recruitment import min_cubed_stress
 from pipeline.wbv import iso2631 as iso
 from pipeline.wbv.build import build_seated_model
-from pipeline.wbv.commands import main as wbv_main
 from pipeline.wbv.excitation import band_limited_white_noise, sine
 from pipeline.wbv.hht import integrate
 from pipeline.wbv.linear import linear_response, natural_frequencies

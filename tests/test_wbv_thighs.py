@@ -24,8 +24,8 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.cli.wbv import main as wbv_main
 from pipeline.wbv.build import build_seated_model
-from pipeline.wbv.commands import main as wbv_main
 from pipeline.wbv.errors import SeatedError
 from pipeline.wbv.excitation import band_limited_white_noise
 from pipeline.wbv.linear import linear_response, natural_frequencies

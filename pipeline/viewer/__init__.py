@@ -6,5 +6,5 @@ about text, :mod:`pipeline.viewer.log` logs it all (entity paths, values),
 :mod:`pipeline.viewer.blueprint` holds the default layout, :mod:`pipeline.viewer.style` the
 timelines and shared display choices, :mod:`pipeline.viewer.recording` the stream and the .rrd
 file; :mod:`pipeline.viewer.frames` and :mod:`pipeline.viewer.wbv` do the same for a frames and
-a whole-body-vibration MCAP; :mod:`pipeline.viewer.commands` registers the ``view`` subcommand.
+a whole-body-vibration MCAP; :mod:`pipeline.cli.view` registers the ``view`` subcommand.
 """

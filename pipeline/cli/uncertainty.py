@@ -1,5 +1,9 @@
 """``trunkstab uncertainty``: the cohort's parameter uncertainty and global sensitivity on
-Dask (docs/uncertainty.md)."""
+Dask (docs/uncertainty.md); the run itself is pipeline/uncertainty/ (``pipeline.uncertainty.run``).
+
+Exit codes: 0 done; 2 bad arguments, parameters, input distributions or cohort table, or a
+run they do not allow (one line on stderr).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["add_uncertainty_parser"]
+__all__ = ["add_parser"]
 
 
 def _run(args) -> int:
@@ -76,9 +80,11 @@ def _run(args) -> int:
     return 0
 
 
-def add_uncertainty_parser(sub, parser_class) -> None:
-    u = sub.add_parser("uncertainty", help="parameter uncertainty and global sensitivity of "
-                       "the cohort's results, on Dask (docs/uncertainty.md)")
+def add_parser(subparsers, parser_class=None) -> None:
+    """Register ``uncertainty`` on ``subparsers`` (``parser_class`` is only accepted: the
+    subparsers' own class is used)."""
+    u = subparsers.add_parser("uncertainty", help="parameter uncertainty and global "
+                              "sensitivity of the cohort's results, on Dask (docs/uncertainty.md)")
     u.add_argument("--cohort", default="reports/cohort_results.csv",
                    help="the cohort table (default: reports/cohort_results.csv)")
     u.add_argument("--out", default="reports/uncertainty", metavar="DIR",

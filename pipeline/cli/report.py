@@ -1,11 +1,12 @@
 """``trunkstab report``: the cohort statistics and the HTML report from the cohort table alone.
 
-Hook into the main parser with ``add_report_parser(subparsers, parser_class)`` (the same
-shape as ``add_wbv_parsers``; ``report`` has no sub-commands of its own, so ``parser_class``
-is only accepted); the command sets ``run`` (``args.run(args) -> exit code``) and catches its
+Hook into the main parser with ``add_parser(subparsers, parser_class)`` (the shape of every
+module of pipeline/cli/; ``report`` has no sub-commands of its own, so ``parser_class`` is
+only accepted); the command sets ``run`` (``args.run(args) -> exit code``) and catches its
 own errors. Exit codes: 0 done; 2 bad arguments or an unreadable input (one line on stderr
 naming the argument and the file). ``main(argv)`` runs it stand-alone
-(``python -m pipeline.report.commands report --cohort ...``).
+(``python -m pipeline.cli.report report --cohort ...``). The report itself is built by
+pipeline/report/ (``pipeline.report.build``).
 
 ``--cohort`` is the only input needed; ``--exclusions`` (exclusions.csv), ``--validation``
 (validation.json), ``--uncertainty`` (the directory of ``trunkstab uncertainty --out``) and
@@ -21,13 +22,13 @@ import json
 import sys
 from pathlib import Path
 
-from pipeline.cli_parser import EXIT_BAD_ARGUMENTS, run_subcommands
+from pipeline.cli.parser import EXIT_BAD_ARGUMENTS, run_subcommands
 from pipeline.errors import UsageError
 
-__all__ = ["add_report_parser", "run_report", "main"]
+__all__ = ["add_parser", "run_report", "main"]
 
 
-def add_report_parser(subparsers, parser_class=None) -> None:
+def add_parser(subparsers, parser_class=None) -> None:
     """Register ``report`` on ``subparsers``."""
     r = subparsers.add_parser("report", help="seed 003's cohort statistics and the "
                               "self-contained HTML report from cohort_results.csv")
@@ -128,8 +129,8 @@ def run_report(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry: ``python -m pipeline.report.commands report ...``."""
-    return run_subcommands(add_report_parser, argv)
+    """Stand-alone entry: ``python -m pipeline.cli.report report ...``."""
+    return run_subcommands(add_parser, argv)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""The ``trunkstab view`` subcommand: a subject's MCAP log in rerun (docs/viewer.md).
+"""The ``trunkstab view`` subcommand: a subject's MCAP log in rerun (docs/viewer.md); the
+reading and logging are pipeline/viewer/.
 
 ``trunkstab view --subject sub-XX [--root DIR] | --mcap FILE`` with one sink:
 ``--save FILE.rrd`` (write a recording with its default blueprint), ``--spawn`` (start the native
@@ -42,10 +43,10 @@ import time
 import urllib.parse
 from pathlib import Path
 
-from pipeline.cli_parser import run_subcommands
+from pipeline.cli.parser import run_subcommands
 from pipeline.errors import UsageError
 
-__all__ = ["add_view_parser", "run_view", "subject_mcap"]
+__all__ = ["add_parser", "main", "run_view", "subject_mcap"]
 
 _SUBJECT_RE = re.compile(r"^sub-[A-Za-z0-9]+$")
 _SPAWN_FLUSH_S = 30.0
@@ -67,8 +68,8 @@ def subject_mcap(root: str | Path, participant_id: str) -> Path:
     return stage_dir("stability", participant_id, root) / f"{participant_id}.mcap"
 
 
-def add_view_parser(subparsers, parser_class: type[argparse.ArgumentParser] | None = None
-                    ) -> argparse.ArgumentParser:
+def add_parser(subparsers, parser_class: type[argparse.ArgumentParser] | None = None
+               ) -> argparse.ArgumentParser:
     """Register ``view`` on ``subparsers`` (from ``add_subparsers``); ``parser_class`` is the
     class its parser must have (e.g. the CLI's one-line-error parser)."""
     kwargs = {"help": "a subject's MCAP log in rerun: spine, muscles, loads, modes, EMG",
@@ -367,8 +368,8 @@ def _serve_web(args, rec, blueprint, send, label: str, bind) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pipeline.viewer.commands view ...`` (the same subcommand without the CLI)."""
-    return run_subcommands(add_view_parser, argv)
+    """``python -m pipeline.cli.view view ...`` (the same subcommand without the CLI)."""
+    return run_subcommands(add_parser, argv)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """``trunkstab wbv`` and ``trunkstab iso2631``: argparse sub-commands and their run functions.
 
-Hook into the main parser with ``add_wbv_parsers(subparsers=sub, parser_class=_Parser)``;
-each sub-command sets ``run`` (``args.run(args) -> exit code``). Exit codes: 0 done; 2 bad
-arguments or input file (one line on stderr naming the argument or the file); 4 the time
-integration failed (one line naming the step and time). The commands
-catch their own errors, so the caller needs no extra ``except``. ``main(argv)`` runs them
-stand-alone (``python -m pipeline.wbv.commands wbv ...``).
+Hook into the main parser with ``add_parser(subparsers, parser_class)`` (the parser class
+of the ``iso2631`` sub-commands); each sub-command sets ``run`` (``args.run(args) -> exit
+code``). Exit codes: 0 done; 2 bad arguments or input file (one line on stderr naming the
+argument or the file); 4 the time integration failed (one line naming the step and time). The
+commands catch their own errors, so the caller needs no extra ``except``. ``main(argv)`` runs
+them stand-alone (``python -m pipeline.cli.wbv wbv ...``). The model and the numerics are
+pipeline/wbv/.
 
 ``wbv``: one seated run (pipeline/wbv/simulate.py) under white noise (seed 001: 0.5-15 Hz,
 1 m/s^2 rms), a sine (seed 002's frequencies) or a recorded seat acceleration (CSV
@@ -29,12 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.cli_parser import EXIT_BAD_ARGUMENTS, run_subcommands
+from pipeline.cli.parser import EXIT_BAD_ARGUMENTS, EXIT_NOT_CONVERGED, run_subcommands
 from pipeline.errors import UsageError
 
-__all__ = ["add_wbv_parsers", "run_wbv", "run_exposure", "run_spinal_dose", "main"]
-
-EXIT_NOT_CONVERGED = 4  # the time integration failed (as trunkstab analyze's exit 4)
+__all__ = ["add_parser", "run_wbv", "run_exposure", "run_spinal_dose", "main"]
 
 
 def _positive(text: str) -> float:
@@ -57,7 +56,7 @@ def _non_negative(text: str) -> float:
     return value
 
 
-def add_wbv_parsers(*, subparsers, parser_class) -> None:
+def add_parser(subparsers, parser_class) -> None:
     """Register ``wbv`` and ``iso2631`` (with ``exposure`` and ``spinal-dose``)."""
     w = subparsers.add_parser("wbv", help="seated whole-body vibration: one run of the model")
     w.add_argument("--excitation", required=True, choices=["white-noise", "sine", "file"])
@@ -366,9 +365,8 @@ def run_spinal_dose(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry: ``python -m pipeline.wbv.commands {wbv,iso2631} ...``."""
-    return run_subcommands(lambda sub, cls: add_wbv_parsers(subparsers=sub, parser_class=cls),
-                           argv)
+    """Stand-alone entry: ``python -m pipeline.cli.wbv {wbv,iso2631} ...``."""
+    return run_subcommands(add_parser, argv)
 
 
 if __name__ == "__main__":

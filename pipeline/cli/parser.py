@@ -1,13 +1,18 @@
-"""The command-line parser every ``trunkstab`` subcommand shares (one-line errors, exit 2)."""
+"""The command-line parser every ``trunkstab`` subcommand shares (one-line errors, exit 2) and
+the exit codes more than one subcommand returns."""
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
 
-__all__ = ["EXIT_BAD_ARGUMENTS", "OneLineParser", "run_subcommands"]
+__all__ = ["EXIT_BAD_ARGUMENTS", "EXIT_BAD_RECORDING", "EXIT_INFEASIBLE", "EXIT_NOT_CONVERGED",
+           "OneLineParser", "run_subcommands"]
 
 EXIT_BAD_ARGUMENTS = 2
+EXIT_INFEASIBLE = 3
+EXIT_NOT_CONVERGED = 4  # also the failed time integration of wbv and iso2631 spinal-dose
+EXIT_BAD_RECORDING = 5
 
 
 class OneLineParser(argparse.ArgumentParser):
