@@ -60,7 +60,7 @@ def main() -> None:
         rows = [
             ("baseline: HHT on a linear 13-dof system",
              lambda lin=lin, zero=zero, dt=dt, n=n: integrate(
-                 system=lin, q0=zero, v0=zero, dt_s=dt, n_steps=n, alpha=-0.05)),
+                 system=lin, x0=zero, v0=zero, dt_s=dt, n_steps=n, alpha=-0.05)),
             ("passive model", lambda exc=exc, dt=dt: simulate(
                 passive, exc, duration_s=t_sim, dt_s=dt, stability_every_s=0.0)),
             ("active model (coupled recruitment)", lambda exc=exc, dt=dt: simulate(

@@ -134,7 +134,8 @@ def test_entity_paths_counts_and_times(rows, source):
     largest = sorted(range(len(names)), key=lambda i: (-peak[i], i))[:10]
     per_step = {"/seat/accel_ms2", "/seat/base_reaction_n", "/l5s1/compression_n",
                 "/l5s1/shear_n", "/accel/head_ms2", "/accel/l3_ms2"}
-    per_step |= {f"/levels/{lv}/{q}" for lv in LEVELS for q in ("compression_n", "shear_n")}
+    per_step |= {f"/levels/{lv}/{name}" for lv in LEVELS
+                 for name in ("compression_n", "shear_n")}
     per_step |= {f"/muscles/groups/{g}/force_n" for g in _groups(names)}
     per_step |= {f"/muscles/largest/{names[i]}/force_n" for i in largest}
     expected = per_step | {"/stability/critical_q", "/results/summary", "/results/about"}
@@ -176,9 +177,9 @@ def test_values_match_the_mcap(rows, source):
     assert _values(rows["/seat/base_reaction_n"]).max() == summary["base_reaction_max_n"]
     for k, lv in enumerate(LEVELS):
         assert all(m["levels"][k] == lv for _, m in source["/wbv/levels"])
-        for q in ("compression_n", "shear_n"):
-            np.testing.assert_array_equal(_values(rows[f"/levels/{lv}/{q}"]),
-                                          [m[q][k] for _, m in source["/wbv/levels"]])
+        for name in ("compression_n", "shear_n"):
+            np.testing.assert_array_equal(_values(rows[f"/levels/{lv}/{name}"]),
+                                          [m[name][k] for _, m in source["/wbv/levels"]])
     for key in ("head_ms2", "l3_ms2"):
         np.testing.assert_array_equal(_values(rows[f"/accel/{key}"]),
                                       [m[key] for _, m in source["/wbv/accel"]])

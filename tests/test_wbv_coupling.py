@@ -3,7 +3,7 @@ uses it.
 
 Linear cases with a known coupled solution: with a linear recruitment ``F = R b`` (``r = 0``)
 and a demand ``d = G(t) + D a`` the coupled equations are those of one linear system,
-``(M + B R D) a + C v + K q = f(t) - B R G(t)``, integrated here by the HHT code alone
+``(M + B R D) a + C v + K x = f(t) - B R G(t)``, integrated here by the HHT code alone
 (:func:`pipeline.wbv.hht.integrate`, no recruitment) and, for one degree of freedom, solved in
 closed form for a sine. Parameters are chosen so that seed 000's fixed point diverges.
 """
@@ -29,17 +29,17 @@ DT = 1e-3
 
 
 def _coupled_run(*, m, k, c, b_gen, arms, d_acc, g_of_t, f_of_t, n_steps, dt=DT, tol=1e-10,
-                 q0=None):
-    """The coupled scheme on ``M a + C v + K q - B F = f(t)`` with the linear recruitment
+                 x0=None):
+    """The coupled scheme on ``M a + C v + K x - B F = f(t)`` with the linear recruitment
     ``F = A^+ b`` (minimum norm, ``r = 0``) and the demand ``d = g(t) + D a``."""
     m, k, c, b_gen, arms, d_acc = (np.atleast_2d(np.asarray(x, dtype=float))
                                    for x in (m, k, c, b_gen, arms, d_acc))
     n, muscles = b_gen.shape
     rmat = np.linalg.pinv(arms)  # (muscles, levels): A R = I (arms of full row rank)
     state = {"f": np.zeros(muscles)}
-    system = System(mass=lambda q: m,
-                    internal_force=lambda q, v: k @ q + c @ v - b_gen @ state["f"],
-                    tangent=lambda q, v: (k, c), external_force=f_of_t, constant_mass=True)
+    system = System(mass=lambda x: m,
+                    internal_force=lambda x, v: k @ x + c @ v - b_gen @ state["f"],
+                    tangent=lambda x, v: (k, c), external_force=f_of_t, constant_mass=True)
     stepper = HHTStepper(system=system, n=n, dt_s=dt, alpha=ALPHA)
 
     def recruit(b):
@@ -48,27 +48,27 @@ def _coupled_run(*, m, k, c, b_gen, arms, d_acc, g_of_t, f_of_t, n_steps, dt=DT,
 
     coupled = CoupledStepper(
         stepper=stepper, moment_arm=arms, recruit=recruit,
-        recruit_jacobian=lambda force, r: rmat, demand=lambda a, q, t: g_of_t(t) + d_acc @ a,
-        demand_sensitivity=lambda q: d_acc, generalised_force=lambda force, v: b_gen,
+        recruit_jacobian=lambda force, r: rmat, demand=lambda a, x, t: g_of_t(t) + d_acc @ a,
+        demand_sensitivity=lambda x: d_acc, generalised_force=lambda force, v: b_gen,
         set_forces=lambda force: state.__setitem__("f", force), tol=tol, max_passes=20)
-    q = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float)
+    x = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float)
     v = np.zeros(n)
     # the coupled start: F0 = -R (g(0) + D a0) with M a0 = f(0) + B F0 (a linear solve)
     a0 = np.linalg.solve(m + b_gen @ rmat @ d_acc,
-                         f_of_t(0.0) - b_gen @ rmat @ g_of_t(0.0) - k @ q)
+                         f_of_t(0.0) - b_gen @ rmat @ g_of_t(0.0) - k @ x)
     b = -(g_of_t(0.0) + d_acc @ a0)
     force = rmat @ b
     acc, a_alg, acc_prev, b_prev = a0, a0.copy(), a0, b
-    out = {"q": [q], "passes": [], "resid": [], "force": [force]}
+    out = {"x": [x], "passes": [], "resid": [], "force": [force]}
     for step in range(n_steps):
         t1 = (step + 1) * dt
-        res = coupled.step(t1_s=t1, seat_accel=t1, fe1=f_of_t(t1), q0=q, v0=v, a_alg0=a_alg,
+        res = coupled.step(t1_s=t1, seat_accel=t1, fe1=f_of_t(t1), x0=x, v0=v, a_alg0=a_alg,
                            acc0=acc, acc_start=2 * acc - acc_prev if step else acc,
                            b_guess=2 * b - b_prev if step else b, b_now=b, f_now=force)
         acc_prev = acc
-        q, v, acc, a_alg = res.q, res.v, res.acc, res.a_alg
+        x, v, acc, a_alg = res.x, res.v, res.acc, res.a_alg
         b_prev, b, force = b, res.b, res.force
-        out["q"].append(q)
+        out["x"].append(x)
         out["passes"].append(res.passes)
         out["resid"].append(float(np.max(np.abs(res.coupled_residual))))
         out["force"].append(force)
@@ -77,7 +77,7 @@ def _coupled_run(*, m, k, c, b_gen, arms, d_acc, g_of_t, f_of_t, n_steps, dt=DT,
 
 def test_one_dof_coupled_solution_equals_the_effective_system_and_its_closed_form():
     """A mass on a spring and damper, one level, one muscle: arm ``a``, generalised force
-    ``b`` per newton, demand ``G(t) + D a``. Coupled: ``(m + b D / a) a + c v + k q = f - b G / a``.
+    ``b`` per newton, demand ``G(t) + D a``. Coupled: ``(m + b D / a) a + c v + k x = f - b G / a``.
     ``b D / a = 3 m``: the muscle's force adds three times the body's inertia, so the loop gain
     of seed 000's iteration is ``-3 m / J`` (|.| > 1: it diverges, shown below)."""
     m, k, c = 2.0, 8.0e3, 60.0
@@ -88,18 +88,18 @@ def test_one_dof_coupled_solution_equals_the_effective_system_and_its_closed_for
     f_of_t = lambda t: np.array([amp * math.sin(omega * t)])  # noqa: E731
     g_of_t = lambda t: np.array([g0])  # noqa: E731
     n_steps = 4000
-    static = -b_gen * g0 / (arm * k)  # the coupled static deflection: k q = -b G / a
+    static = -b_gen * g0 / (arm * k)  # the coupled static deflection: k x = -b G / a
     out, a0 = _coupled_run(m=m, k=k, c=c, b_gen=[[b_gen]], arms=[[arm]], d_acc=[[d_acc]],
-                           g_of_t=g_of_t, f_of_t=f_of_t, n_steps=n_steps, q0=[static])
+                           g_of_t=g_of_t, f_of_t=f_of_t, n_steps=n_steps, x0=[static])
     m_eff = m + b_gen * d_acc / arm
     assert m_eff == pytest.approx(4 * m, rel=1e-12)
     eff = linear_system(mass=[[m_eff]], stiffness=[[k]], damping=[[c]],
                         external_force=lambda t: f_of_t(t) - b_gen * g0 / arm)
-    ref = integrate(system=eff, q0=[static], v0=[0.0], dt_s=DT, n_steps=n_steps, alpha=ALPHA,
+    ref = integrate(system=eff, x0=[static], v0=[0.0], dt_s=DT, n_steps=n_steps, alpha=ALPHA,
                     a0=a0)
     # the same discrete equations: equal to the solvers' tolerances (1e-10 relative)
-    scale = np.max(np.abs(ref.q))
-    np.testing.assert_allclose(out["q"][:, 0], ref.q[:, 0], atol=1e-8 * scale)
+    scale = np.max(np.abs(ref.x))
+    np.testing.assert_allclose(out["x"][:, 0], ref.x[:, 0], atol=1e-8 * scale)
     # converged at every step, in one pass once the predictor has a linearisation (exact for a
     # linear system), two at most
     assert max(out["resid"]) < 1e-9 * max(1.0, g0)
@@ -113,7 +113,7 @@ def test_one_dof_coupled_solution_equals_the_effective_system_and_its_closed_for
     h = 1.0 / complex(k - omega**2 * m_eff, omega * c)
     exact = static + amp * (h * np.exp(1j * omega * t)).imag
     late = t > 3.0
-    np.testing.assert_allclose(out["q"][late, 0], exact[late], atol=2e-3 * amp * abs(h))
+    np.testing.assert_allclose(out["x"][late, 0], exact[late], atol=2e-3 * amp * abs(h))
 
 
 def test_seed_000_fixed_point_diverges_where_newton_converges():
@@ -128,17 +128,17 @@ def test_seed_000_fixed_point_diverges_where_newton_converges():
     gain = -(b_gen * d_acc / arm) / jac
     assert gain < -2.5
     state = {"f": 0.0}
-    system = System(mass=lambda q: np.array([[m]]),
-                    internal_force=lambda q, v: np.array([k * q[0] + c * v[0]
+    system = System(mass=lambda x: np.array([[m]]),
+                    internal_force=lambda x, v: np.array([k * x[0] + c * v[0]
                                                           - b_gen * state["f"]]),
-                    tangent=lambda q, v: (np.array([[k]]), np.array([[c]])),
+                    tangent=lambda x, v: (np.array([[k]]), np.array([[c]])),
                     external_force=lambda t: np.array([1.0]), constant_mass=True)
     stepper = HHTStepper(system=system, n=1, dt_s=DT, alpha=ALPHA)
     zero = np.zeros(1)
     forces = [0.0]
     for _ in range(6):
         state["f"] = forces[-1]
-        _, _, _, acc1, _ = stepper.step(t1_s=DT, q0=zero, v0=zero, a_alg0=zero, acc0=zero)
+        _, _, _, acc1, _ = stepper.step(t1_s=DT, x0=zero, v0=zero, a_alg0=zero, acc0=zero)
         forces.append(-(10.0 + d_acc * acc1[0]) / arm)
     changes = np.diff(forces)
     np.testing.assert_allclose(changes[1:] / changes[:-1], gain, rtol=1e-8)
@@ -163,9 +163,9 @@ def test_two_dofs_three_muscles_match_the_effective_system():
                            f_of_t=f_of_t, n_steps=1500)
     eff = linear_system(mass=m_eff, stiffness=k, damping=c,
                         external_force=lambda t: f_of_t(t) - b_gen @ rmat @ g_of_t(t))
-    ref = integrate(system=eff, q0=np.zeros(2), v0=np.zeros(2), dt_s=DT, n_steps=1500,
+    ref = integrate(system=eff, x0=np.zeros(2), v0=np.zeros(2), dt_s=DT, n_steps=1500,
                     alpha=ALPHA, a0=a0)
-    np.testing.assert_allclose(out["q"], ref.q, atol=1e-8 * np.max(np.abs(ref.q)))
+    np.testing.assert_allclose(out["x"], ref.x, atol=1e-8 * np.max(np.abs(ref.x)))
     assert out["passes"].max() <= 2 and max(out["resid"]) < 1e-9 * 10
 
 
@@ -180,7 +180,7 @@ def seated():
 def test_recruitment_jacobian_against_central_differences(seated):
     sm = seated
     zero = np.zeros(sm.n_dof)
-    b0 = -sm.coupled_demand(accel=zero, q=zero, seat_accel_ms2=0.0)
+    b0 = -sm.coupled_demand(accel=zero, x=zero, seat_accel_ms2=0.0)
     rec = sm.solver.solve(b0, multipliers=sm.static_multipliers)
     jac = sm.solver.jacobian(rec)
     h = 1e-4  # N m: far inside the active set (no muscle crosses a bound for it)

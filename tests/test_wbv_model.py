@@ -92,7 +92,7 @@ def test_static_equilibrium_residuals(muscles, buttocks, active, passive):
     # level moments at rest: muscles + imposed kinematics balance the demand; 1e-5 N m is
     # above the recruitment's stop (1e-7 N m per N m of demand, CubedStressDual) and the
     # static iteration's last change of the compression
-    demand = sm.coupled_demand(accel=zero, q=zero, seat_accel_ms2=0.0)
+    demand = sm.coupled_demand(accel=zero, x=zero, seat_accel_ms2=0.0)
     total = sm.moment_arm_m @ sm.static_force_n + sm.static_residual_moment_nm + demand
     assert np.max(np.abs(total)) < 1e-5
     if muscles == "active":
@@ -144,7 +144,7 @@ def test_active_loads_the_spine_more_than_passive(active, passive):
 def test_fast_recruitment_agrees_with_the_general_routine(active):
     sm = active
     zero = np.zeros(sm.n_dof)
-    base = sm.coupled_demand(accel=zero, q=zero, seat_accel_ms2=0.0)
+    base = sm.coupled_demand(accel=zero, x=zero, seat_accel_ms2=0.0)
     rng = np.random.default_rng(3)
     big = np.full(6, 1e6)
     for _ in range(5):
@@ -193,12 +193,12 @@ def test_first_frequency_against_a_free_vibration_period(passive):
     """Eigen-solve vs the period of the integrated free vibration along mode 1."""
     sm = _undamped(passive)
     modal = natural_frequencies(sm)
-    q0 = modal.modes[:, 0] / np.max(np.abs(modal.modes[:, 0])) * 1e-5
+    x0 = modal.modes[:, 0] / np.max(np.abs(modal.modes[:, 0])) * 1e-5
     system = sm.system(seat_accel=lambda t: 0.0, muscle_force=lambda: None)
     dt = 1e-4
-    res = integrate(system=system, q0=q0, v0=np.zeros(sm.n_dof), dt_s=dt, n_steps=8000,
+    res = integrate(system=system, x0=x0, v0=np.zeros(sm.n_dof), dt_s=dt, n_steps=8000,
                     alpha=0.0)
-    x = res.q[:, 0]
+    x = res.x[:, 0]
     down = np.flatnonzero((x[:-1] > 0) & (x[1:] <= 0))
     t_cross = res.time_s[down] - x[down] / (x[down + 1] - x[down]) * dt
     period = np.mean(np.diff(t_cross))
@@ -207,39 +207,39 @@ def test_first_frequency_against_a_free_vibration_period(passive):
     assert 1.0 / period == pytest.approx(modal.frequencies_hz[0], rel=1e-3)
 
 
-def _potential(sm, q):
+def _potential(sm, x):
     """Elastic + gravity potential by explicit quadrature of the laws (not the model code)."""
-    dt, dn = sm.segment_dofs(q)
+    dt, dn = sm.segment_dofs(x)
     a, b = sm.axial_a, sm.axial_b
     delta = sm.delta0_m - dn
     axial = np.where(delta > 0, a * delta**2 / 2 + b * delta**3 / 3, a * delta**2 / 2)
     shear = 0.5 * sm.shear_k_n_per_m * (sm.shear0_m + dt) ** 2
     law = sm.buttocks_law
-    w = sm.buttocks_w0_m - q[0]
-    butt = quad(lambda x: law.force(x)[0], 0.0, w, points=[0.001, 0.002, 0.02], limit=200)[0]
-    return float(np.sum(axial) + np.sum(shear) + butt + G * sm.weight_gen @ q)
+    w = sm.buttocks_w0_m - x[0]
+    butt = quad(lambda d: law.force(d)[0], 0.0, w, points=[0.001, 0.002, 0.02], limit=200)[0]
+    return float(np.sum(axial) + np.sum(shear) + butt + G * sm.weight_gen @ x)
 
 
 @pytest.mark.parametrize("dt", [2e-3, 1e-3])
 def test_energy_of_an_undamped_free_vibration_is_conserved(passive, dt):
     sm = _undamped(passive)
     modal = natural_frequencies(sm)
-    q0 = 2e-3 * modal.modes[:, 0] / np.max(np.abs(modal.modes[:, 0])) \
+    x0 = 2e-3 * modal.modes[:, 0] / np.max(np.abs(modal.modes[:, 0])) \
         + 2e-5 * modal.modes[:, 1] / np.max(np.abs(modal.modes[:, 1]))
     system = sm.system(seat_accel=lambda t: 0.0, muscle_force=lambda: None)
-    res = integrate(system=system, q0=q0, v0=np.zeros(sm.n_dof), dt_s=dt,
+    res = integrate(system=system, x0=x0, v0=np.zeros(sm.n_dof), dt_s=dt,
                     n_steps=int(1.0 / dt), alpha=0.0)
-    energy = np.array([0.5 * v @ sm.mass_matrix @ v + _potential(sm, q)
-                       for q, v in zip(res.q[::10], res.v[::10], strict=True)])
+    energy = np.array([0.5 * v @ sm.mass_matrix @ v + _potential(sm, x)
+                       for x, v in zip(res.x[::10], res.v[::10], strict=True)])
     swing = 0.5 * K_BUTTOCKS * 2e-3**2  # order of the exchanged energy
     # HHT with alpha = 0 conserves a linear system's energy exactly; 0.2 % of the exchanged
     # energy allows for the nonlinear laws (the statement in docs/wbv.md section 2)
     assert np.max(np.abs(energy - energy[0])) < 2e-3 * swing
     # with damping the energy falls
     damped = passive.system(seat_accel=lambda t: 0.0, muscle_force=lambda: None)
-    res_d = integrate(system=damped, q0=q0, v0=np.zeros(sm.n_dof), dt_s=dt,
+    res_d = integrate(system=damped, x0=x0, v0=np.zeros(sm.n_dof), dt_s=dt,
                       n_steps=int(1.0 / dt), alpha=0.0)
-    e_end = 0.5 * res_d.v[-1] @ sm.mass_matrix @ res_d.v[-1] + _potential(sm, res_d.q[-1])
+    e_end = 0.5 * res_d.v[-1] @ sm.mass_matrix @ res_d.v[-1] + _potential(sm, res_d.x[-1])
     assert e_end < energy[0] - 0.5 * (energy[0] - _potential(sm, np.zeros(sm.n_dof)))
 
 
@@ -249,7 +249,7 @@ def test_energy_of_an_undamped_free_vibration_is_conserved(passive, dt):
 def test_base_reaction_equals_the_buttocks_force(passive):
     exc = band_limited_white_noise(duration_s=3.0, rate_hz=500.0, seed=5)
     run = simulate(passive, exc, duration_s=2.0, stability_every_s=0.0)
-    spring = np.array([passive.buttocks_force(q, v)[0] for q, v in zip(run.q, run.v,
+    spring = np.array([passive.buttocks_force(x, v)[0] for x, v in zip(run.x, run.v,
                                                                         strict=True)])
     # two routes, the momentum balance of all bodies from their accelerations and the
     # spring-damper law, meet through the equations of motion, solved each step to a relative

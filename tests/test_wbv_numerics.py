@@ -49,25 +49,25 @@ def _step_exact(t):
     wn = math.sqrt(K_NM / M_KG)
     wd = wn * math.sqrt(1 - ZETA**2)
     decay = np.exp(-ZETA * wn * t)
-    q = F0_N / K_NM * (1 - decay * (np.cos(wd * t) + ZETA * wn / wd * np.sin(wd * t)))
+    x = F0_N / K_NM * (1 - decay * (np.cos(wd * t) + ZETA * wn / wd * np.sin(wd * t)))
     v = F0_N / K_NM * decay * (wn**2 / wd) * np.sin(wd * t)
-    return q, v
+    return x, v
 
 
 def _harmonic_exact(t):
     """Response to ``F0 sin(W t)`` from rest: steady state plus the free vibration fixing it."""
     wn = math.sqrt(K_NM / M_KG)
     wd = wn * math.sqrt(1 - ZETA**2)
-    x = F0_N / (K_NM - M_KG * W_FORCE**2 + 1j * C_NSM * W_FORCE)  # q_p = Im(x e^{iWt})
-    qp, vp = np.imag(x * np.exp(1j * W_FORCE * t)), np.imag(1j * W_FORCE * x
-                                                            * np.exp(1j * W_FORCE * t))
-    c1 = -np.imag(x)  # q(0) = 0
-    c2 = (-np.imag(1j * W_FORCE * x) + ZETA * wn * c1) / wd  # v(0) = 0
+    amp = F0_N / (K_NM - M_KG * W_FORCE**2 + 1j * C_NSM * W_FORCE)  # x_p = Im(amp e^{iWt})
+    xp, vp = np.imag(amp * np.exp(1j * W_FORCE * t)), np.imag(1j * W_FORCE * amp
+                                                              * np.exp(1j * W_FORCE * t))
+    c1 = -np.imag(amp)  # x(0) = 0
+    c2 = (-np.imag(1j * W_FORCE * amp) + ZETA * wn * c1) / wd  # v(0) = 0
     decay = np.exp(-ZETA * wn * t)
-    qh = decay * (c1 * np.cos(wd * t) + c2 * np.sin(wd * t))
+    xh = decay * (c1 * np.cos(wd * t) + c2 * np.sin(wd * t))
     vh = decay * ((-ZETA * wn * c1 + wd * c2) * np.cos(wd * t)
                   + (-ZETA * wn * c2 - wd * c1) * np.sin(wd * t))
-    return qp + qh, vp + vh
+    return xp + xh, vp + vh
 
 
 def _observed_rates(errors):
@@ -92,17 +92,17 @@ def test_linear_sdof_equals_textbook_weighted_force_recursion():
     alpha, dt, n = -0.2, 0.01, 300
     gamma, beta = (1 - 2 * alpha) / 2, (1 - alpha) ** 2 / 4
     force = lambda t: F0_N * math.sin(W_FORCE * t)  # noqa: E731
-    res = integrate(system=_sdof(force), q0=[0.1], v0=[-0.2], dt_s=dt, n_steps=n, alpha=alpha)
-    q, v = 0.1, -0.2
-    a = (force(0.0) - K_NM * q - C_NSM * v) / M_KG
+    res = integrate(system=_sdof(force), x0=[0.1], v0=[-0.2], dt_s=dt, n_steps=n, alpha=alpha)
+    x, v = 0.1, -0.2
+    a = (force(0.0) - K_NM * x - C_NSM * v) / M_KG
     for k in range(n):
         t0, t1 = k * dt, (k + 1) * dt
-        qp, vp = q + dt * v + dt**2 * (0.5 - beta) * a, v + dt * (1 - gamma) * a
-        old = alpha * (K_NM * q + C_NSM * v - force(t0))
+        xp, vp = x + dt * v + dt**2 * (0.5 - beta) * a, v + dt * (1 - gamma) * a
+        old = alpha * (K_NM * x + C_NSM * v - force(t0))
         lhs = M_KG + (1 + alpha) * (K_NM * beta * dt**2 + C_NSM * gamma * dt)
-        a = (old - (1 + alpha) * (K_NM * qp + C_NSM * vp - force(t1))) / lhs
-        q, v = qp + beta * dt**2 * a, vp + gamma * dt * a
-        assert res.q[k + 1, 0] == pytest.approx(q, rel=1e-11, abs=1e-14)
+        a = (old - (1 + alpha) * (K_NM * xp + C_NSM * vp - force(t1))) / lhs
+        x, v = xp + beta * dt**2 * a, vp + gamma * dt * a
+        assert res.x[k + 1, 0] == pytest.approx(x, rel=1e-11, abs=1e-14)
         assert res.v[k + 1, 0] == pytest.approx(v, rel=1e-11, abs=1e-13)
         assert res.a_alg[k + 1, 0] == pytest.approx(a, rel=1e-10, abs=1e-11)
 
@@ -113,36 +113,36 @@ def test_second_order_convergence_on_damped_oscillator(case):
         "step": (lambda t: F0_N, _step_exact),
         "harmonic": (lambda t: F0_N * math.sin(W_FORCE * t), _harmonic_exact),
     }[case]
-    duration_s, errors_q, errors_v = 2.0, [], []
+    duration_s, errors_x, errors_v = 2.0, [], []
     for dt in (0.01, 0.005, 0.0025, 0.00125):
-        res = integrate(system=_sdof(force), q0=[0.0], v0=[0.0], dt_s=dt,
+        res = integrate(system=_sdof(force), x0=[0.0], v0=[0.0], dt_s=dt,
                         n_steps=round(duration_s / dt), alpha=-0.05)
-        q_ex, v_ex = exact(res.time_s)
-        errors_q.append(np.max(np.abs(res.q[:, 0] - q_ex)))
+        x_ex, v_ex = exact(res.time_s)
+        errors_x.append(np.max(np.abs(res.x[:, 0] - x_ex)))
         errors_v.append(np.max(np.abs(res.v[:, 0] - v_ex)))
         assert np.all(res.newton_iterations == 1)  # linear: one solve per step
-    rates_q, rates_v = _observed_rates(errors_q), _observed_rates(errors_v)
-    # measured: step q 1.999-2.000, v ~2.00; harmonic similar
-    assert np.all((rates_q >= 1.8) & (rates_q <= 2.2)), rates_q
+    rates_x, rates_v = _observed_rates(errors_x), _observed_rates(errors_v)
+    # measured: step x 1.999-2.000, v ~2.00; harmonic similar
+    assert np.all((rates_x >= 1.8) & (rates_x <= 2.2)), rates_x
     assert np.all((rates_v >= 1.8) & (rates_v <= 2.2)), rates_v
-    assert errors_q[-1] < 1e-3 * F0_N / K_NM  # of the static deflection
+    assert errors_x[-1] < 1e-3 * F0_N / K_NM  # of the static deflection
 
 
 def test_linear_system_factorises_once():
     calls = {"tangent": 0, "mass": 0}
     k, c, m = np.diag([4.0, 9.0]), np.diag([0.1, 0.2]), np.eye(2)
 
-    def tangent(q, v):
+    def tangent(x, v):
         calls["tangent"] += 1
         return k, c
 
-    def mass(q):
+    def mass(x):
         calls["mass"] += 1
         return m
 
-    system = System(mass=mass, internal_force=lambda q, v: k @ q + c @ v, tangent=tangent,
+    system = System(mass=mass, internal_force=lambda x, v: k @ x + c @ v, tangent=tangent,
                     external_force=lambda t: np.array([1.0, 0.0]), linear=True)
-    res = integrate(system=system, q0=[0.0, 1.0], v0=[0.0, 0.0], dt_s=0.01, n_steps=200)
+    res = integrate(system=system, x0=[0.0, 1.0], v0=[0.0, 0.0], dt_s=0.01, n_steps=200)
     assert calls == {"tangent": 1, "mass": 1}
     assert np.all(res.newton_iterations == 1)
 
@@ -150,8 +150,8 @@ def test_linear_system_factorises_once():
 def test_trapezoidal_rule_conserves_energy_of_undamped_oscillator():
     system = linear_system(mass=[[M_KG]], stiffness=[[K_NM]], damping=[[0.0]],
                            external_force=lambda t: np.zeros(1))
-    res = integrate(system=system, q0=[0.02], v0=[0.3], dt_s=0.01, n_steps=10_000, alpha=0.0)
-    energy = 0.5 * K_NM * res.q[:, 0] ** 2 + 0.5 * M_KG * res.v[:, 0] ** 2
+    res = integrate(system=system, x0=[0.02], v0=[0.3], dt_s=0.01, n_steps=10_000, alpha=0.0)
+    energy = 0.5 * K_NM * res.x[:, 0] ** 2 + 0.5 * M_KG * res.v[:, 0] ** 2
     # exact conservation in exact arithmetic; round-off measured ~1e-14 over 1e4 steps
     assert np.max(np.abs(energy / energy[0] - 1)) < 1e-12
 
@@ -159,22 +159,22 @@ def test_trapezoidal_rule_conserves_energy_of_undamped_oscillator():
 def _two_modes(alpha, n_steps, dt=1e-3, w_low=2 * math.pi, w_stiff=1e6):
     system = linear_system(mass=np.eye(2), stiffness=np.diag([w_low**2, w_stiff**2]),
                            damping=np.zeros((2, 2)), external_force=lambda t: np.zeros(2))
-    res = integrate(system=system, q0=[1.0, 1.0e-6], v0=[0.0, 0.0], dt_s=dt, n_steps=n_steps,
+    res = integrate(system=system, x0=[1.0, 1.0e-6], v0=[0.0, 0.0], dt_s=dt, n_steps=n_steps,
                     alpha=alpha)
-    energy_low = 0.5 * (w_low**2 * res.q[:, 0] ** 2 + res.v[:, 0] ** 2)
-    energy_stiff = 0.5 * (w_stiff**2 * res.q[:, 1] ** 2 + res.v[:, 1] ** 2)
+    energy_low = 0.5 * (w_low**2 * res.x[:, 0] ** 2 + res.v[:, 0] ** 2)
+    energy_stiff = 0.5 * (w_stiff**2 * res.x[:, 1] ** 2 + res.v[:, 1] ** 2)
     return energy_low, energy_stiff
 
 
 def _amplification_matrix(alpha, omega_dt):
-    """One-step map of (q, v, a_alg) for q'' + omega^2 q = 0, built from integrate itself."""
+    """One-step map of (x, v, a_alg) for x'' + omega^2 x = 0, built from integrate itself."""
     system = linear_system(mass=[[1.0]], stiffness=[[omega_dt**2]], damping=[[0.0]],
                            external_force=lambda t: np.zeros(1))
     cols = []
-    for q0, v0, a_alg0 in np.eye(3):
-        res = integrate(system=system, q0=[q0], v0=[v0], a0=[-omega_dt**2 * q0],
+    for x0, v0, a_alg0 in np.eye(3):
+        res = integrate(system=system, x0=[x0], v0=[v0], a0=[-omega_dt**2 * x0],
                         a_alg0=[a_alg0], dt_s=1.0, n_steps=1, alpha=alpha)
-        cols.append([res.q[1, 0], res.v[1, 0], res.a_alg[1, 0]])
+        cols.append([res.x[1, 0], res.v[1, 0], res.a_alg[1, 0]])
     return np.array(cols).T
 
 
@@ -206,15 +206,15 @@ CHAIN_M = np.array([1.0, 0.5])
 CHAIN_K1, CHAIN_K2, CHAIN_K3, CHAIN_C1, CHAIN_C2 = 40.0, 25.0, 4000.0, 0.4, 0.2
 
 
-def _chain_force(q, v):
-    e1, e2, d1, d2 = q[0], q[1] - q[0], v[0], v[1] - v[0]
+def _chain_force(x, v):
+    e1, e2, d1, d2 = x[0], x[1] - x[0], v[0], v[1] - v[0]
     s1 = CHAIN_K1 * e1 + CHAIN_K3 * e1**3 + CHAIN_C1 * d1
     s2 = CHAIN_K2 * e2 + CHAIN_K3 * e2**3 + CHAIN_C2 * d2
     return np.array([s1 - s2, s2])
 
 
-def _chain_tangent(q, v):
-    e1, e2 = q[0], q[1] - q[0]
+def _chain_tangent(x, v):
+    e1, e2 = x[0], x[1] - x[0]
     k1, k2 = CHAIN_K1 + 3 * CHAIN_K3 * e1**2, CHAIN_K2 + 3 * CHAIN_K3 * e2**2
     return (np.array([[k1 + k2, -k2], [-k2, k2]]),
             np.array([[CHAIN_C1 + CHAIN_C2, -CHAIN_C2], [-CHAIN_C2, CHAIN_C2]]))
@@ -224,36 +224,36 @@ def _chain_ext(t):
     return np.array([0.0, 3.0 * math.sin(2 * math.pi * 1.3 * t)])
 
 
-CHAIN = System(mass=lambda q: np.diag(CHAIN_M), internal_force=_chain_force,
+CHAIN = System(mass=lambda x: np.diag(CHAIN_M), internal_force=_chain_force,
                tangent=_chain_tangent, external_force=_chain_ext, constant_mass=True)
 
 
-def _chain_reference(q0, v0, time_s):
+def _chain_reference(x0, v0, time_s):
     def rhs(t, y):
         return np.concatenate([y[2:], (_chain_ext(t) - _chain_force(y[:2], y[2:])) / CHAIN_M])
 
-    sol = solve_ivp(rhs, (time_s[0], time_s[-1]), np.concatenate([q0, v0]), method="DOP853",
+    sol = solve_ivp(rhs, (time_s[0], time_s[-1]), np.concatenate([x0, v0]), method="DOP853",
                     rtol=1e-12, atol=1e-14, t_eval=time_s)
     return sol.y[:2].T
 
 
 def test_cubic_spring_chain_matches_solve_ivp_at_second_order():
-    q0, v0, duration_s = np.array([0.05, -0.05]), np.zeros(2), 2.0
-    runs = [integrate(system=CHAIN, q0=q0, v0=v0, dt_s=dt, n_steps=round(duration_s / dt),
+    x0, v0, duration_s = np.array([0.05, -0.05]), np.zeros(2), 2.0
+    runs = [integrate(system=CHAIN, x0=x0, v0=v0, dt_s=dt, n_steps=round(duration_s / dt),
                       newton_tol=1e-12) for dt in (2e-3, 1e-3, 5e-4)]
-    ref = _chain_reference(q0, v0, runs[0].time_s)
+    ref = _chain_reference(x0, v0, runs[0].time_s)
     scale = np.max(np.abs(ref))
-    errors = [np.max(np.abs(r.q[:: 2**i] - ref)) / scale for i, r in enumerate(runs)]
+    errors = [np.max(np.abs(r.x[:: 2**i] - ref)) / scale for i, r in enumerate(runs)]
     rates = _observed_rates(errors)  # measured 1.999, 2.000
     assert np.all((rates >= 1.8) & (rates <= 2.2)), rates
     # Richardson extrapolation of the two finest runs: measured 8e-8 of the amplitude
-    extrapolated = (4 * runs[2].q[::4] - runs[1].q[::2]) / 3
+    extrapolated = (4 * runs[2].x[::4] - runs[1].x[::2]) / 3
     assert np.max(np.abs(extrapolated - ref)) / scale < 1e-6
     assert runs[1].newton_iterations.max() <= 2
 
 
 def test_newton_converges_quadratically_with_the_exact_tangent():
-    res = integrate(system=CHAIN, q0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=100,
+    res = integrate(system=CHAIN, x0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=100,
                     newton_tol=1e-14, record_residuals=True)
     orders = []
     for hist in res.residual_history:
@@ -265,32 +265,32 @@ def test_newton_converges_quadratically_with_the_exact_tangent():
     assert res.newton_iterations.max() <= 6
 
 
-# Double pendulum: configuration-dependent mass matrix, Coriolis terms in f_int(q, v).
+# Double pendulum: configuration-dependent mass matrix, Coriolis terms in f_int(x, v).
 PM1, PM2, PL1, PL2, G = 1.0, 0.7, 0.5, 0.4, 9.81
 PA, PB1, PB2 = PM2 * PL1 * PL2, (PM1 + PM2) * G * PL1, PM2 * G * PL2
 PI1, PI2 = (PM1 + PM2) * PL1**2, PM2 * PL2**2
 
 
-def _pend_mass(q):
-    c = math.cos(q[0] - q[1])
+def _pend_mass(x):
+    c = math.cos(x[0] - x[1])
     return np.array([[PI1, PA * c], [PA * c, PI2]])
 
 
-def _pend_force(q, v):
-    s = math.sin(q[0] - q[1])
-    return np.array([PA * s * v[1] ** 2 + PB1 * math.sin(q[0]),
-                     -PA * s * v[0] ** 2 + PB2 * math.sin(q[1])])
+def _pend_force(x, v):
+    s = math.sin(x[0] - x[1])
+    return np.array([PA * s * v[1] ** 2 + PB1 * math.sin(x[0]),
+                     -PA * s * v[0] ** 2 + PB2 * math.sin(x[1])])
 
 
-def _pend_tangent(q, v):
-    s, c = math.sin(q[0] - q[1]), math.cos(q[0] - q[1])
-    k = np.array([[PA * c * v[1] ** 2 + PB1 * math.cos(q[0]), -PA * c * v[1] ** 2],
-                  [-PA * c * v[0] ** 2, PA * c * v[0] ** 2 + PB2 * math.cos(q[1])]])
+def _pend_tangent(x, v):
+    s, c = math.sin(x[0] - x[1]), math.cos(x[0] - x[1])
+    k = np.array([[PA * c * v[1] ** 2 + PB1 * math.cos(x[0]), -PA * c * v[1] ** 2],
+                  [-PA * c * v[0] ** 2, PA * c * v[0] ** 2 + PB2 * math.cos(x[1])]])
     return k, np.array([[0.0, 2 * PA * s * v[1]], [-2 * PA * s * v[0], 0.0]])
 
 
-def _pend_inertia_tangent(q, a):
-    s = math.sin(q[0] - q[1])
+def _pend_inertia_tangent(x, a):
+    s = math.sin(x[0] - x[1])
     return np.array([[-PA * s * a[1], PA * s * a[1]], [-PA * s * a[0], PA * s * a[0]]])
 
 
@@ -306,57 +306,57 @@ def test_double_pendulum_with_configuration_dependent_mass():
         return np.concatenate([y[2:], np.linalg.solve(_pend_mass(y[:2]),
                                                       -_pend_force(y[:2], y[2:]))])
 
-    runs = [integrate(system=_pendulum(_pend_inertia_tangent), q0=y0[:2], v0=y0[2:], dt_s=dt,
+    runs = [integrate(system=_pendulum(_pend_inertia_tangent), x0=y0[:2], v0=y0[2:], dt_s=dt,
                       n_steps=round(2.0 / dt), alpha=-0.1, newton_tol=1e-13)
             for dt in (2e-3, 1e-3, 5e-4)]
     sol = solve_ivp(rhs, (0.0, 2.0), y0, method="DOP853", rtol=1e-12, atol=1e-14,
                     t_eval=runs[0].time_s)
-    errors = [np.max(np.abs(r.q[:: 2**i] - sol.y[:2].T)) for i, r in enumerate(runs)]
-    rates = _observed_rates(errors)  # measured ~1.998; M(q_{n+1}) a_{n+1} + weighted forces: 1.0
+    errors = [np.max(np.abs(r.x[:: 2**i] - sol.y[:2].T)) for i, r in enumerate(runs)]
+    rates = _observed_rates(errors)  # measured ~1.998; M(x_{n+1}) a_{n+1} + weighted forces: 1.0
     assert np.all((rates >= 1.8) & (rates <= 2.2)), rates
     acc_ref = np.array([rhs(0, y)[2:] for y in sol.y.T])
     errors_a = [np.max(np.abs(r.a[:: 2**i] - acc_ref)) for i, r in enumerate(runs)]
     rates_a = _observed_rates(errors_a)  # the balance acceleration at t_n: measured ~1.999
     assert np.all((rates_a >= 1.8) & (rates_a <= 2.2)), rates_a
-    # d(M a)/dq in the Newton matrix: fewer iterations at a large step
-    kw = dict(q0=y0[:2], v0=[3.0, -4.0], dt_s=0.03, n_steps=30, newton_tol=1e-13)
+    # d(M a)/dx in the Newton matrix: fewer iterations at a large step
+    kw = dict(x0=y0[:2], v0=[3.0, -4.0], dt_s=0.03, n_steps=30, newton_tol=1e-13)
     exact = integrate(system=_pendulum(_pend_inertia_tangent), **kw)
     approx = integrate(system=_pendulum(None), **kw)
     assert exact.newton_iterations.sum() < approx.newton_iterations.sum()
-    assert np.allclose(exact.q, approx.q, atol=1e-10)
+    assert np.allclose(exact.x, approx.x, atol=1e-10)
 
 
 def test_newton_failure_raises_with_step_and_time():
     with pytest.raises(NewtonConvergenceError, match=r"step 1 \(t = 0\.02 s\).*max_newton = 1"):
-        integrate(system=CHAIN, q0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=10,
+        integrate(system=CHAIN, x0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=10,
                   max_newton=1)
 
-    def broken(q, v):  # force law that breaks down once the motion is large
-        if abs(q[0]) > 0.5:
+    def broken(x, v):  # force law that breaks down once the motion is large
+        if abs(x[0]) > 0.5:
             return np.full(1, np.nan)
-        return np.array([K_NM * q[0]])
+        return np.array([K_NM * x[0]])
 
-    system = System(mass=lambda q: np.array([[M_KG]]), internal_force=broken,
-                    tangent=lambda q, v: (np.array([[K_NM]]), np.zeros((1, 1))),
+    system = System(mass=lambda x: np.array([[M_KG]]), internal_force=broken,
+                    tangent=lambda x, v: (np.array([[K_NM]]), np.zeros((1, 1))),
                     external_force=lambda t: np.array([10 * K_NM * t]), constant_mass=True)
     with pytest.raises(NewtonConvergenceError, match="non-finite residual") as info:
-        integrate(system=system, q0=[0.0], v0=[0.0], dt_s=0.01, n_steps=1000)
+        integrate(system=system, x0=[0.0], v0=[0.0], dt_s=0.01, n_steps=1000)
     assert info.value.step > 1 and info.value.time_s == pytest.approx(info.value.step * 0.01)
 
     wrong = System(mass=CHAIN.mass, internal_force=_chain_force, external_force=_chain_ext,
-                   tangent=lambda q, v: tuple(-x for x in _chain_tangent(q, v)),
+                   tangent=lambda x, v: tuple(-j for j in _chain_tangent(x, v)),
                    constant_mass=True)
     with pytest.raises(NewtonConvergenceError, match="step 1 "):
-        integrate(system=wrong, q0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=10)
+        integrate(system=wrong, x0=[0.3, -0.3], v0=[0.0, 0.0], dt_s=0.02, n_steps=10)
 
 
 def test_singular_matrices_raise():
     zero = linear_system(mass=[[0.0]], stiffness=[[0.0]], damping=[[0.0]],
                          external_force=lambda t: np.ones(1))
-    with pytest.raises(ValueError, match="mass matrix at q0 is singular"):
-        integrate(system=zero, q0=[0.0], v0=[0.0], dt_s=0.01, n_steps=3)
+    with pytest.raises(ValueError, match="mass matrix at x0 is singular"):
+        integrate(system=zero, x0=[0.0], v0=[0.0], dt_s=0.01, n_steps=3)
     with pytest.raises(NewtonConvergenceError, match="singular"):
-        integrate(system=zero, q0=[0.0], v0=[0.0], dt_s=0.01, n_steps=3, a0=[1.0])
+        integrate(system=zero, x0=[0.0], v0=[0.0], dt_s=0.01, n_steps=3, a0=[1.0])
 
 
 def test_on_step_state_acts_from_the_next_step():
@@ -364,22 +364,22 @@ def test_on_step_state_acts_from_the_next_step():
     dt, switch = 0.01, 5
     state = {"offset_n": 0.0}
 
-    def on_step(t_s, q, v, a):
+    def on_step(t_s, x, v, a):
         calls.append(t_s)
         if len(calls) == switch:
             state["offset_n"] = -F0_N
 
-    hooked = System(mass=lambda q: np.array([[M_KG]]),
-                    internal_force=lambda q, v: np.array([K_NM * q[0] + C_NSM * v[0]
+    hooked = System(mass=lambda x: np.array([[M_KG]]),
+                    internal_force=lambda x, v: np.array([K_NM * x[0] + C_NSM * v[0]
                                                           + state["offset_n"]]),
-                    tangent=lambda q, v: (np.array([[K_NM]]), np.array([[C_NSM]])),
+                    tangent=lambda x, v: (np.array([[K_NM]]), np.array([[C_NSM]])),
                     external_force=lambda t: np.zeros(1), linear=True)
     calls: list[float] = []
-    res = integrate(system=hooked, q0=[0.0], v0=[0.0], dt_s=dt, n_steps=100, on_step=on_step)
+    res = integrate(system=hooked, x0=[0.0], v0=[0.0], dt_s=dt, n_steps=100, on_step=on_step)
     ref = integrate(system=_sdof(lambda t: F0_N if t > (switch + 0.5) * dt else 0.0),
-                    q0=[0.0], v0=[0.0], dt_s=dt, n_steps=100)
+                    x0=[0.0], v0=[0.0], dt_s=dt, n_steps=100)
     assert calls == pytest.approx(list(res.time_s[1:]))
-    assert np.allclose(res.q, ref.q, rtol=0, atol=1e-14)
+    assert np.allclose(res.x, ref.x, rtol=0, atol=1e-14)
 
 
 # ----------------------------------------------------------------------------- spectra
@@ -449,7 +449,7 @@ def test_apparent_mass_of_a_seated_oscillator_integrated_with_hht():
     relative = linear_system(mass=[[m]], stiffness=[[k]], damping=[[c]],
                              external_force=lambda t: np.array(
                                  [-m * np.interp(t, seat.time_s, seat.accel_ms2)]))
-    res = integrate(system=relative, q0=[0.0], v0=[0.0], dt_s=1.0 / rate_hz,
+    res = integrate(system=relative, x0=[0.0], v0=[0.0], dt_s=1.0 / rate_hz,
                     n_steps=seat.time_s.size - 1)
     force_n = m * (res.a[:, 0] + seat.accel_ms2)  # seat force on the body (dynamic part)
     est = apparent_mass(accel_ms2=seat.accel_ms2, force_n=force_n, rate_hz=rate_hz,

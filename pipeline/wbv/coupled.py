@@ -1,14 +1,14 @@
 """One time step of a kinematics-driven model whose recruitment is coupled to the accelerations.
 
-The problem of a step (docs/wbv.md section 1): bodies ``M a + f_int(q, v) - B F = f_ext(t)``
+The problem of a step (docs/wbv.md section 1): bodies ``M a + f_int(x, v) - B F = f_ext(t)``
 (HHT-alpha, :class:`pipeline.wbv.hht.HHTStepper`, with the forces ``F`` held over the step)
 and muscles whose forces balance a level-moment demand that depends on the step's own end
-state and accelerations, ``A F + r = -d(a, q)``, ``(F, r)`` from a recruitment ``R(b)`` of the
+state and accelerations, ``A F + r = -d(a, x)``, ``(F, r)`` from a recruitment ``R(b)`` of the
 right-hand side ``b`` (minimum cubed stress in the seated model). The unknown of the step is
-``b`` (one moment per level): given ``b``, ``F = R(b)``, the HHT step gives ``(q1, v1, a1)``
+``b`` (one moment per level): given ``b``, ``F = R(b)``, the HHT step gives ``(x1, v1, a1)``
 and the coupled residual is
 
-    e(b) = A F + r + d(a1, q1)     (= b + d, the recruitment solving A F + r = b)
+    e(b) = A F + r + d(a1, x1)     (= b + d, the recruitment solving A F + r = b)
 
 Newton on ``b``: ``de/db = I + W R'`` with ``W = (dd/da) J^-1 G`` (``J`` the HHT step's Newton
 matrix, so ``J^-1 G`` is the step's response of ``a1`` to its held forces; ``G = dF_gen/dF``,
@@ -57,7 +57,7 @@ class CoupledConvergenceError(TrunkstabError, RuntimeError):
 class CoupledStep:
     """The converged (or last) pass of one coupled step."""
 
-    q: np.ndarray
+    x: np.ndarray  # the generalised coordinates (one per dof)
     v: np.ndarray
     a_alg: np.ndarray
     acc: np.ndarray
@@ -81,9 +81,9 @@ class CoupledStepper:
     recruit : ``b -> (F, r)``, the recruitment of ``A F + r = b`` (it may keep its own warm
         start).
     recruit_jacobian : ``(F, r) -> dF/db`` (muscles, levels) at that optimum's active set.
-    demand : ``(a1, q1, seat_accel) -> d`` (levels,).
-    demand_sensitivity : ``q1 -> dd/da1`` (levels, n) within the step (``q1`` depends on
-        ``a1`` through ``stepper.dq_da``).
+    demand : ``(a1, x1, seat_accel) -> d`` (levels,).
+    demand_sensitivity : ``x1 -> dd/da1`` (levels, n) within the step (``x1`` depends on
+        ``a1`` through ``stepper.dx_da``).
     generalised_force : ``(F, v1) -> dF_gen/dF`` (n, muscles) (``B`` without velocity-
         dependent muscle forces).
     set_forces : ``F -> None``, stores ``F`` for the stepper's system.
@@ -109,21 +109,21 @@ class CoupledStepper:
         self._eye = np.eye(self.levels)
         self.linearisation = None  # (da1/db, dd/db, (I + W R')^-1, J^-1, dd/da1)
 
-    def linearise(self, *, force, residual_moment, q1, v1, acc1) -> None:
+    def linearise(self, *, force, residual_moment, x1, v1, acc1) -> None:
         """Refresh the step's linearisation at an end state (used by Newton and by the next
         steps' predictor)."""
-        jac = self.stepper.newton_matrix(q1, v1, acc1)
+        jac = self.stepper.newton_matrix(x1, v1, acc1)
         sens = np.linalg.solve(jac, self.generalised_force(force, v1))  # (n, muscles)
         rj = self.recruit_jacobian(force, residual_moment)  # (muscles, levels)
         sens_b = sens @ rj  # (n, levels): da1 per unit of b
-        dd = self.demand_sensitivity(q1)
+        dd = self.demand_sensitivity(x1)
         w_b = dd @ sens_b  # (levels, levels): dd per unit of b
         self.linearisation = (sens_b, w_b, np.linalg.inv(self._eye + w_b), np.linalg.inv(jac),
                               dd)
 
-    def step(self, *, t1_s: float, seat_accel: float, fe1: np.ndarray, q0, v0, a_alg0, acc0,
+    def step(self, *, t1_s: float, seat_accel: float, fe1: np.ndarray, x0, v0, a_alg0, acc0,
              acc_start, b_guess, b_now, f_now) -> CoupledStep:
-        """One step from ``(q0, v0, a_alg0, acc0)``. ``b_now`` is the previous step's
+        """One step from ``(x0, v0, a_alg0, acc0)``. ``b_now`` is the previous step's
         right-hand side and ``f_now`` its forces (the predictor's point); ``b_guess`` and
         ``acc_start`` start the passes when there is no linearisation yet."""
         b = np.asarray(b_guess, dtype=float).copy()
@@ -131,10 +131,10 @@ class CoupledStepper:
         if self.linearisation is not None:
             sens_b, w_b, loop_inv, jac_inv, dd = self.linearisation
             self.set_forces(f_now)
-            q_s, _, r0 = self.stepper.end_state(q0=q0, v0=v0, a_alg0=a_alg0, acc0=acc0,
+            x_s, _, r0 = self.stepper.end_state(x0=x0, v0=v0, a_alg0=a_alg0, acc0=acc0,
                                                 acc1=acc_start, fe1=fe1)
             da0 = -(jac_inv @ r0)  # one Newton step of the bodies at the held forces
-            d_s = self.demand(acc_start, q_s, seat_accel)
+            d_s = self.demand(acc_start, x_s, seat_accel)
             # e(b) ~ b + d_s + dd da0 + w_b (b - b_now) = 0
             b = loop_inv @ (w_b @ b_now - d_s - dd @ da0)
             acc_start = acc_start + da0 + sens_b @ (b - b_now)
@@ -142,11 +142,11 @@ class CoupledStepper:
         for passes in range(1, self.max_passes + 1):
             force, resid_moment = self.recruit(b)
             self.set_forces(force)
-            q1, v1, a_alg1, acc1, n_solves = self.stepper.step(
-                t1_s=t1_s, q0=q0, v0=v0, a_alg0=a_alg0, acc0=acc0, fe1=fe1,
+            x1, v1, a_alg1, acc1, n_solves = self.stepper.step(
+                t1_s=t1_s, x0=x0, v0=v0, a_alg0=a_alg0, acc0=acc0, fe1=fe1,
                 acc_start=acc_start)
             solves += n_solves
-            d = self.demand(acc1, q1, seat_accel)
+            d = self.demand(acc1, x1, seat_accel)
             e = self.arms @ force + resid_moment + d
             e_norm, scale = float(_amax(np.abs(e))), max(1.0, float(_amax(np.abs(d))))
             if e_norm <= self.tol * scale:
@@ -156,11 +156,11 @@ class CoupledStepper:
                     raise CoupledConvergenceError(time_s=t1_s, residual_nm=e_norm,
                                                   demand_nm=scale, passes=passes)
                 break
-            self.linearise(force=force, residual_moment=resid_moment, q1=q1, v1=v1, acc1=acc1)
+            self.linearise(force=force, residual_moment=resid_moment, x1=x1, v1=v1, acc1=acc1)
             sens_b, _, loop_inv, _, _ = self.linearisation
             delta = loop_inv @ e
             b = b - delta
             acc_start = acc1 - sens_b @ delta  # the linear prediction of the next pass
-        return CoupledStep(q=q1, v=v1, a_alg=a_alg1, acc=acc1, force=force,
+        return CoupledStep(x=x1, v=v1, a_alg=a_alg1, acc=acc1, force=force,
                            residual_moment=resid_moment, b=b, coupled_residual=e, demand=d,
                            passes=passes, solves=solves)

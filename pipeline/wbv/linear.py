@@ -1,6 +1,6 @@
 """The seated model linearised at rest: its modes, stability and frequency response.
 
-:func:`linearised` (``M_c q'' + C_c q' + K_c q = f a_s`` in the seat frame), its
+:func:`linearised` (``M_c x'' + C_c x' + K_c x = f a_s`` in the seat frame), its
 :func:`linear_growth_rate`, the coupled inertia's :func:`effective_mass_eigenvalues`, the
 coupled modes' projection :func:`_coupled_projection` (the builder's ``coupling``,
 pipeline/wbv/build.py), the undamped modes (:func:`natural_frequencies`) and the apparent mass
@@ -60,7 +60,7 @@ def linearised(sm: SeatedModel, *, buttocks_damping_n_s_per_m: float | None = No
                segment_damping_n_s_per_m: float | None = None,
                muscle_damping_scale: float = 1.0) -> tuple[np.ndarray, ...]:
     """``(M_c, C_c, K_c, f)``: the model linearised at rest in the seat frame,
-    ``M_c q'' + C_c q' + K_c q = f a_s``. Active: ``M_c = M + B R' D P``, ``C_c = C +
+    ``M_c x'' + C_c x' + K_c x = f a_s``. Active: ``M_c = M + B R' D P``, ``C_c = C +
     B diag(c) B^T`` (Hill damping), ``K_c = K + B R' E``, ``f = -(w + B R' G / g)``, with ``R'``
     the recruitment's response at rest, ``E`` the compression-stiffened bending's dependence on
     the dofs, ``w`` the weight vector; passive: ``M, C, K, -w``. The damping arguments replace
@@ -81,7 +81,7 @@ def linearised(sm: SeatedModel, *, buttocks_damping_n_s_per_m: float | None = No
                                         compression_n=sm.disc_forces(zero)[0])
         rec = sm.recruit(demand, multipliers=sm.static_multipliers)
         brj = sm.muscle_gen @ sm.solver.jacobian(rec)  # (n, 6): generalised force per N m of b
-        e = sm.coupled_demand_sensitivity(q=zero, dq_da=1.0) - sm.coupled_inertia  # dd/dq
+        e = sm.coupled_demand_sensitivity(x=zero, dx_da=1.0) - sm.coupled_inertia  # dd/dx
         k = k + brj @ e
         m = m + brj @ sm.coupled_inertia
         rhs = rhs - brj @ sm.gravity_moment_nm / sm.gravity_m_s2
@@ -146,7 +146,7 @@ def linear_response(sm: SeatedModel, freq_hz, *, buttocks_damping_n_s_per_m: flo
                     segment_damping_n_s_per_m: float | None = None,
                     muscle_damping_scale: float = 1.0) -> LinearResponse:
     """Apparent mass and seat-to-head transmissibility of the model linearised at rest
-    (:func:`linearised`; ``freq_hz`` should start at 0 for the normalisation): ``q = X a_s``,
+    (:func:`linearised`; ``freq_hz`` should start at 0 for the normalisation): ``x = X a_s``,
     ``[K_c - w^2 M_c + i w C_c] X = f``; seat force ``a_s (m_t + m_seated - w^2 sum_b m_b J_b
     X)`` (``m_t`` the thighs moving with the seat, :mod:`pipeline.wbv.thighs`), head (torso)
     ``a_s (1 - w^2 J_torso X)``."""

@@ -27,7 +27,7 @@ Configuration (data and sources: ``pipeline/data/seated_model.yaml``; discussion
   the kinematics is linear and the mass matrix constant (small translations; lines of action,
   lever arms and disc frames frozen at the static posture, translations being ~1 mm).
 - Equations in the seat frame (the seat accelerating by ``a_s(t)`` upward):
-  ``M q'' + f_int(q, q') - B T = -(g + a_s(t)) w`` with ``w = sum_p m_p J_p^T e_y`` and ``T``
+  ``M x'' + f_int(x, x') - B T = -(g + a_s(t)) w`` with ``w = sum_p m_p J_p^T e_y`` and ``T``
   the muscle tensions. Motion segments: the core's axial law ``P(delta) = a delta + b
   delta^2`` (linear in tension), shear ``kGA / h``, translational damping 1200 N s/m on both
   (seeds 000/001 after Kasra et al. 1992). Buttocks: seed 000 Table 2, compression only, damping
@@ -189,15 +189,15 @@ class SeatedModel:
     def _offset(self) -> int:
         return 1 if self.has_pelvis_dof else 0
 
-    def segment_dofs(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def segment_dofs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dt, dn) of the six segments from a dof vector (or stack of them)."""
         j = self._offset()
-        return q[..., j:j + 12:2], q[..., j + 1:j + 12:2]
+        return x[..., j:j + 12:2], x[..., j + 1:j + 12:2]
 
     # -- forces --------------------------------------------------------------------------
-    def disc_forces(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Compression (6,), shear (6,) and axial tangent stiffness (6,) at ``q`` (elastic)."""
-        dt, dn = self.segment_dofs(q)
+    def disc_forces(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Compression (6,), shear (6,) and axial tangent stiffness (6,) at ``x`` (elastic)."""
+        dt, dn = self.segment_dofs(x)
         delta = self.delta0_m - dn
         # the quadratic term only in compression (delta > 0): max(delta, 0) adds exact zeros
         pos = np.maximum(delta, 0.0)
@@ -206,10 +206,10 @@ class SeatedModel:
         shear = self.shear_k_n_per_m * (self.shear0_m + dt)
         return compression, shear, k_ax
 
-    def buttocks_force(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+    def buttocks_force(self, x: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
         """Force on the pelvis (N, elastic + damping, >= 0), its stiffness and damping
         tangents."""
-        key = (float(q[0]), float(v[0]))
+        key = (float(x[0]), float(v[0]))
         last = self.__dict__.get("_buttocks_last")  # the Newton loop asks twice per state
         if last is not None and last[0] == key:
             return last[1]
@@ -230,18 +230,18 @@ class SeatedModel:
         object.__setattr__(self, "_buttocks_last", (key, out))
         return out
 
-    def internal_force(self, q: np.ndarray, v: np.ndarray, muscle_force_n: np.ndarray
+    def internal_force(self, x: np.ndarray, v: np.ndarray, muscle_force_n: np.ndarray
                        ) -> np.ndarray:
-        """``f_int(q, v) - B f_muscle`` (N): elastic, damping and muscle generalised forces."""
+        """``f_int(x, v) - B f_muscle`` (N): elastic, damping and muscle generalised forces."""
         out = np.empty(self.n_dof)
         j = 1 if self.buttocks_law is not None else 0
         if j:
-            out[0] = -self.buttocks_force(q, v)[0]
-        # disc_forces(q) without the tangent
-        delta = self.delta0_m - q[j + 1:j + 12:2]
+            out[0] = -self.buttocks_force(x, v)[0]
+        # disc_forces(x) without the tangent
+        delta = self.delta0_m - x[j + 1:j + 12:2]
         pos = np.maximum(delta, 0.0)
         compression = self.axial_a * delta + self.axial_b * (pos * pos)
-        shear = self.shear_k_n_per_m * (self.shear0_m + q[j:j + 12:2])
+        shear = self.shear_k_n_per_m * (self.shear0_m + x[j:j + 12:2])
         c = self.segment_damping_n_s_per_m
         out[j:j + 12:2] = shear + c * v[j:j + 12:2]
         out[j + 1:j + 12:2] = -compression + c * v[j + 1:j + 12:2]
@@ -249,17 +249,17 @@ class SeatedModel:
             out -= self.muscle_gen @ muscle_force_n
         return out
 
-    def tangent(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(K, C)``: d f_int / dq and d f_int / dv (muscle forces held)."""
+    def tangent(self, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(K, C)``: d f_int / dx and d f_int / dv (muscle forces held)."""
         n = self.n_dof
         k_diag = np.empty(n)
         c_mat = self._damping_matrix.copy()
         j = 1 if self.buttocks_law is not None else 0
         if j:
-            _, kb, cb = self.buttocks_force(q, v)
+            _, kb, cb = self.buttocks_force(x, v)
             k_diag[0], c_mat[0, 0] = kb, cb
-        # disc_forces(q)'s axial tangent a + 2 b max(delta, 0)
-        pos = np.maximum(self.delta0_m - q[j + 1:j + 12:2], 0.0)
+        # disc_forces(x)'s axial tangent a + 2 b max(delta, 0)
+        pos = np.maximum(self.delta0_m - x[j + 1:j + 12:2], 0.0)
         k_diag[j:j + 12:2] = self.shear_k_n_per_m
         k_diag[j + 1:j + 12:2] = self.axial_a + self._two_b * pos
         return np.diag(k_diag), c_mat
@@ -303,23 +303,23 @@ class SeatedModel:
         tensions, held per step) and ``muscle_damping()`` (the muscles' damping matrix
         ``B diag(c) B^T``, N s/m, held per step; None: none)."""
         if muscle_damping is None:
-            return System(mass=lambda q: self.mass_matrix,
-                          internal_force=lambda q, v: self.internal_force(q, v, muscle_force()),
+            return System(mass=lambda x: self.mass_matrix,
+                          internal_force=lambda x, v: self.internal_force(x, v, muscle_force()),
                           tangent=self.tangent,
                           external_force=lambda t: self.external_force(seat_accel(t)),
                           constant_mass=True)
 
-        def internal(q, v):
+        def internal(x, v):
             cm = muscle_damping()
-            out = self.internal_force(q, v, muscle_force())
+            out = self.internal_force(x, v, muscle_force())
             return out if cm is None else out + cm @ v
 
-        def tangent(q, v):
-            k, c = self.tangent(q, v)
+        def tangent(x, v):
+            k, c = self.tangent(x, v)
             cm = muscle_damping()
             return k, (c if cm is None else c + cm)
 
-        return System(mass=lambda q: self.mass_matrix, internal_force=internal, tangent=tangent,
+        return System(mass=lambda x: self.mass_matrix, internal_force=internal, tangent=tangent,
                       external_force=lambda t: self.external_force(seat_accel(t)),
                       constant_mass=True)
 
@@ -335,7 +335,7 @@ class SeatedModel:
     @property
     def mtu_rate(self) -> np.ndarray:
         """(muscles, n): each muscle's 3-D length rate per unit dof velocity, ``-B^T`` (a
-        tension ``T`` does the virtual work ``-T dL``, so ``B = -dL/dq``)."""
+        tension ``T`` does the virtual work ``-T dL``, so ``B = -dL/dx``)."""
         cached = self.__dict__.get("_mtu_rate")
         if cached is None:
             cached = -np.ascontiguousarray(self.muscle_gen.T)
@@ -353,27 +353,27 @@ class SeatedModel:
         b = self.muscle_gen
         return (b * damping_n_s_per_m) @ b.T
 
-    def coupled_demand(self, *, accel, q, seat_accel_ms2) -> np.ndarray:
+    def coupled_demand(self, *, accel, x, seat_accel_ms2) -> np.ndarray:
         """The moment (6,) the active model's muscles balance, ``A F_act + r = -demand``:
         gravity and the seat frame's inertial force ``G (1 + a_s / g)``, the d'Alembert
         moments of the bodies' accelerations in the coupled modes (``D P a``; ``P = I`` with
         ``coupling: full``, 0 with ``none``) and the passive segments at their compression.
         The muscles' damping tensions are not in it (docs/wbv.md: compensating them through
         the recruitment destabilises the model); :meth:`muscle_damping_moment` reports them."""
-        comp = self.disc_forces(q)[0]
+        comp = self.disc_forces(x)[0]
         return self.gravity_moment_nm * (1.0 + seat_accel_ms2 / self.gravity_m_s2) \
             + self.coupled_inertia @ accel + self._disc_moment(comp)
 
-    def coupled_demand_sensitivity(self, *, q, dq_da: float) -> np.ndarray:
+    def coupled_demand_sensitivity(self, *, x, dx_da: float) -> np.ndarray:
         """d(coupled_demand)/d(acceleration) (6, n) within an HHT step, where
-        ``q1 = q_pred + dq_da a``: the inertia ``D P`` and the compression-stiffened bending
-        ``-e m / p_ref dP/dq`` through ``dq_da``."""
+        ``x1 = x_pred + dx_da a``: the inertia ``D P`` and the compression-stiffened bending
+        ``-e m / p_ref dP/dx`` through ``dx_da``."""
         out = self.coupled_inertia.copy()
-        comp, _, k_ax = self.disc_forces(q)
+        comp, _, k_ax = self.disc_forces(x)
         neg_em = self._disc_moment(np.zeros(6))
         j = self._offset()
         for k in np.flatnonzero(comp > 0.0):
-            out[k, j + 2 * k + 1] -= dq_da * neg_em[k] / self.stiffen_ref_n[k] * k_ax[k]
+            out[k, j + 2 * k + 1] -= dx_da * neg_em[k] / self.stiffen_ref_n[k] * k_ax[k]
         return out
 
     def muscle_damping_moment(self, *, damping_n_s_per_m, v) -> np.ndarray:
@@ -421,7 +421,7 @@ class SeatedModel:
         a[..., 1] += np.asarray(seat_accel_ms2)[..., None]
         return a
 
-    def base_reaction(self, q, v, accel, seat_accel_ms2) -> np.ndarray:
+    def base_reaction(self, x, v, accel, seat_accel_ms2) -> np.ndarray:
         """Vertical seat force on the body (N): the momentum balance of all segments,
         ``sum_b m_b (g + a_s + y_b'')`` (equal to the buttocks force when there is one)."""
         a = np.einsum("bn,...n->...b", self.body_jac[:, 1, :], accel)

@@ -60,7 +60,7 @@ class WbvRun:
     dt_s: float
     time_s: np.ndarray  # (N,)
     seat_accel_ms2: np.ndarray  # (N,)
-    q: np.ndarray  # (N, n)
+    x: np.ndarray  # (N, n) the generalised coordinates (one per dof)
     v: np.ndarray
     a: np.ndarray  # equilibrium accelerations (relative to the seat)
     compression_n: np.ndarray  # (N, 6) L5-S1 first
@@ -137,15 +137,15 @@ def simulate(sm: SeatedModel, excitation: SeatAcceleration, *, duration_s: float
     else:
         out = _run_passive(sm, seat, dt=dt, alpha=al, n_steps=n_steps)
     wall = time.perf_counter() - start
-    time_s, q, v, a, forces, resid, mus_it, newton_it, coupled = out
+    time_s, x, v, a, forces, resid, mus_it, newton_it, coupled = out
     coupled, damping_moment = coupled if coupled is not None else (None, None)
     seat_a = np.interp(time_s, excitation.time_s, excitation.accel_ms2)
-    compression, shear, _ = sm.disc_forces(q)
+    compression, shear, _ = sm.disc_forces(x)
     body_a = sm.body_accel(a, seat_a)
-    base = sm.base_reaction(q, v, a, seat_a)
+    base = sm.base_reaction(x, v, a, seat_a)
     inertial = sm.inertial_moment(accel=a, seat_accel_ms2=seat_a)
     unbalanced = sm.unbalanced_inertial_moment(accel=a) if sm.active else None
-    run = WbvRun(model=sm, alpha=al, dt_s=dt, time_s=time_s, seat_accel_ms2=seat_a, q=q, v=v,
+    run = WbvRun(model=sm, alpha=al, dt_s=dt, time_s=time_s, seat_accel_ms2=seat_a, x=x, v=v,
                  a=a, compression_n=compression, shear_n=shear,
                  unbalanced_inertial_moment_nm=unbalanced, coupled_residual_nm=coupled,
                  muscle_damping_moment_nm=damping_moment,
@@ -163,12 +163,12 @@ def simulate(sm: SeatedModel, excitation: SeatAcceleration, *, duration_s: float
 def _run_passive(sm, seat, *, dt, alpha, n_steps):
     system = sm.system(seat_accel=seat, muscle_force=lambda: None)
     zero = np.zeros(sm.n_dof)
-    res = integrate(system=system, q0=zero, v0=zero, dt_s=dt, n_steps=n_steps, alpha=alpha)
+    res = integrate(system=system, x0=zero, v0=zero, dt_s=dt, n_steps=n_steps, alpha=alpha)
     seat_a = np.array([seat(t) for t in res.time_s])
-    compression, _, _ = sm.disc_forces(res.q)
+    compression, _, _ = sm.disc_forces(res.x)
     demand = np.array([sm.level_moment_demand(seat_accel_ms2=s, accel=a, compression_n=c)
                        for s, a, c in zip(seat_a, res.a, compression, strict=True)])
-    return (res.time_s, res.q, res.v, res.a, None, -demand, np.zeros(n_steps, dtype=int),
+    return (res.time_s, res.x, res.v, res.a, None, -demand, np.zeros(n_steps, dtype=int),
             res.newton_iterations, None)  # no muscles: nothing coupled
 
 
@@ -208,47 +208,47 @@ def _run_active(sm, seat, *, dt, alpha, n_steps, max_it):
     coupled = CoupledStepper(
         stepper=stepper, moment_arm=arms, recruit=recruit,
         recruit_jacobian=lambda force, r: sm.solver.jacobian(state["rec"]),
-        demand=lambda acc1, q1, a_s: sm.coupled_demand(accel=acc1, q=q1, seat_accel_ms2=a_s),
-        demand_sensitivity=lambda q1: sm.coupled_demand_sensitivity(q=q1,
-                                                                    dq_da=stepper.dq_da),
+        demand=lambda acc1, x1, a_s: sm.coupled_demand(accel=acc1, x=x1, seat_accel_ms2=a_s),
+        demand_sensitivity=lambda x1: sm.coupled_demand_sensitivity(x=x1,
+                                                                    dx_da=stepper.dx_da),
         generalised_force=generalised_force, set_forces=set_forces, tol=sm.residual_tol,
         max_passes=max_it, fail_fraction=sm.fail_fraction)
     time_s = np.arange(n_steps + 1) * dt
-    q_out, v_out, a_out = (np.zeros((n_steps + 1, n)) for _ in range(3))
+    x_out, v_out, a_out = (np.zeros((n_steps + 1, n)) for _ in range(3))
     f_out = np.zeros((n_steps + 1, m))
     r_out, e_out, damp_out = (np.zeros((n_steps + 1, 6)) for _ in range(3))
     mus_it = np.zeros(n_steps, dtype=int)
     newton_it = np.zeros(n_steps, dtype=int)
-    q, v = np.zeros(n), np.zeros(n)
+    x, v = np.zeros(n), np.zeros(n)
     set_forces(sm.static_force_n.copy())
     acc = np.linalg.solve(sm.mass_matrix, sm.external_force(seat(0.0))
-                          - system.internal_force(q, v))
+                          - system.internal_force(x, v))
     a_alg, acc_prev = acc.copy(), acc
     f_now = sm.static_force_n.copy()
     b_now = arms @ f_now + sm.static_residual_moment_nm
     b_prev = b_now
     f_out[0], r_out[0], a_out[0] = f_now, sm.static_residual_moment_nm, acc
-    e_out[0] = b_now + sm.coupled_demand(accel=acc, q=q, seat_accel_ms2=seat(0.0))
+    e_out[0] = b_now + sm.coupled_demand(accel=acc, x=x, seat_accel_ms2=seat(0.0))
     for k in range(n_steps):
         t_step = float(time_s[k]) + dt
         res = coupled.step(t1_s=t_step, seat_accel=seat(float(time_s[k + 1])),
-                           fe1=system.external_force(t_step), q0=q, v0=v, a_alg0=a_alg,
+                           fe1=system.external_force(t_step), x0=x, v0=v, a_alg0=a_alg,
                            acc0=acc, acc_start=2.0 * acc - acc_prev if k else acc,
                            b_guess=2.0 * b_now - b_prev if k else b_now, b_now=b_now,
                            f_now=f_now)
         acc_prev = acc
-        q, v, acc, a_alg = res.q, res.v, res.acc, res.a_alg
+        x, v, acc, a_alg = res.x, res.v, res.acc, res.a_alg
         b_prev, b_now, f_now = b_now, res.b, res.force
         tension = f_now
         if damped:
             damping = state["c"] * (sm.mtu_rate @ v)
             tension = f_now + damping
             damp_out[k + 1] = arms @ damping
-        q_out[k + 1], v_out[k + 1], a_out[k + 1] = q, v, acc
+        x_out[k + 1], v_out[k + 1], a_out[k + 1] = x, v, acc
         f_out[k + 1], r_out[k + 1], e_out[k + 1] = tension, res.residual_moment, \
             res.coupled_residual
         mus_it[k], newton_it[k] = res.passes, res.solves
-    return time_s, q_out, v_out, a_out, f_out, r_out, mus_it, newton_it, (e_out, damp_out)
+    return time_s, x_out, v_out, a_out, f_out, r_out, mus_it, newton_it, (e_out, damp_out)
 
 
 def critical_q_series(run: WbvRun, *, every_s: float, q_max: float = 1.0e4
