@@ -29,7 +29,7 @@ stages:
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -199,7 +199,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -481,7 +481,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -614,7 +614,7 @@ stages:
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -664,7 +664,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -728,7 +728,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py

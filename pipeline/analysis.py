@@ -20,7 +20,7 @@ from pipeline.mechanics.equilibrium import (
     solve_equilibrium,
 )
 from pipeline.mechanics.kinematics import rhythm_angles
-from pipeline.mechanics.paths import PathLayout
+from pipeline.mechanics.muscle_paths import PathLayout
 from pipeline.stability.trunk import StabilityResult, trunk_stability
 from pipeline.vocabulary import ELECTRODES, POSTURES
 

@@ -119,17 +119,17 @@ def _hold_means(ts: TrialSignals, hold: dict, ref: np.ndarray) -> tuple[np.ndarr
 
 def _process(trial: Trial, task: str, run: int, sig: dict,
              chain: SignalChain) -> tuple[TrialSignals, list[dict]]:
-    q = sig["quality"]
-    quality = channel_quality(trial.emg, hum_band_hz=q["hum_band_hz"])
+    limits = sig["quality"]
+    quality = channel_quality(trial.emg, hum_band_hz=limits["hum_band_hz"])
     rows, problems = [], []
     for i, label in enumerate(trial.emg.labels):
-        if quality.rms_v[i] < q["flat_rms_v"]:
+        if quality.rms_v[i] < limits["flat_rms_v"]:
             problems.append(f"{trial.path}: EMG channel '{label}' is flat (rms "
-                            f"{quality.rms_v[i]:.2e} V < {q['flat_rms_v']:g} V)")
-        elif quality.clip_fraction[i] > q["clip_error_fraction"]:  # flat: at both rails
+                            f"{quality.rms_v[i]:.2e} V < {limits['flat_rms_v']:g} V)")
+        elif quality.clip_fraction[i] > limits["clip_error_fraction"]:  # flat: at both rails
             problems.append(f"{trial.path}: EMG channel '{label}' is clipped "
                             f"({100 * quality.clip_fraction[i]:.1f} % of samples at the "
-                            f"rails > {100 * q['clip_error_fraction']:g} %)")
+                            f"rails > {100 * limits['clip_error_fraction']:g} %)")
         rows.append({"task": task, "run": run, "channel": label, "file": trial.path.name,
                      "source_units": trial.emg_source_units[i], "rate_hz": trial.emg.rate_hz,
                      "rms_v": float(quality.rms_v[i]),
@@ -142,12 +142,12 @@ def _process(trial: Trial, task: str, run: int, sig: dict,
     return TrialSignals(task, run, trial.path, trial.emg, env, imu), rows
 
 
-def _flags_for(rows: list[dict], q: dict) -> list[str]:
+def _flags_for(rows: list[dict], limits: dict) -> list[str]:
     flags = []
     for r in rows:
-        if r["clip_fraction"] > q["clip_flag_fraction"]:
+        if r["clip_fraction"] > limits["clip_flag_fraction"]:
             flags.append(f"clipping:{r['channel']}:run-{r['run']}")
-        if r["hum_ratio"] > q["hum_flag_ratio"]:
+        if r["hum_ratio"] > limits["hum_flag_ratio"]:
             flags.append(f"hum:{r['channel']}:run-{r['run']}")
     return flags
 

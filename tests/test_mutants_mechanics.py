@@ -354,7 +354,7 @@ def _shortest_around(p, q, c, r):
 
 @pytest.mark.parametrize("side", [1.0, -1.0], ids=["below", "above"])
 def test_a_wrap_is_the_shortest_path_around_the_circle(side):
-    from pipeline.mechanics.paths import _circle_wrap
+    from pipeline.mechanics.muscle_paths import _circle_wrap
     c, r = np.array([0.3, 0.1]), 0.05
     p = c + np.array([-0.12, -0.02 * side])
     q = c + np.array([0.09, -0.01 * side])
@@ -371,7 +371,7 @@ def test_a_wrap_is_the_shortest_path_around_the_circle(side):
 
 
 def test_no_wrap_when_the_segment_misses_or_an_end_is_inside():
-    from pipeline.mechanics.paths import _circle_wrap
+    from pipeline.mechanics.muscle_paths import _circle_wrap
     c, r = np.zeros(2), 0.05
     # passes 0.06 below the centre; its closest point is inside the segment
     assert _circle_wrap(np.array([-0.1, -0.06]), np.array([0.1, -0.06]), c, r) is None
@@ -388,7 +388,7 @@ def test_a_wrapped_path_is_a_helix_over_the_circle():
     (tangent, chord for the arc, tangent) each with the in-plane fraction L / sqrt(L^2 + dz^2);
     the unwrapped straight muscle next to it keeps its own length."""
     from pipeline.mechanics.kinematics import Pose
-    from pipeline.mechanics.paths import PathLayout, path_geometry
+    from pipeline.mechanics.muscle_paths import PathLayout, path_geometry
     c, r = np.array([0.3, 0.1]), 0.05
     p, q = c + np.array([-0.12, -0.02]), c + np.array([0.09, -0.01])
     dz = 0.04

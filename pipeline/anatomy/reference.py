@@ -15,7 +15,7 @@ projected points.
   default-pose position: the external-oblique fascicles that end on it act on the pelvis.
 - Wrap cylinders whose axis is the z axis (the torso ``Cylinder``) become circles in the
   sagittal plane, wrapped by the shortest tangent-arc-tangent path when the straight segment
-  would cut them (:mod:`pipeline.mechanics.paths`). Ellipsoid wraps (``Chest_r``/``Chest_l``
+  would cut them (:mod:`pipeline.mechanics.muscle_paths`). Ellipsoid wraps (``Chest_r``/``Chest_l``
   of latissimus dorsi, quadrant z: lateral) and cylinders with other axes cannot be projected
   and are dropped, each listed in ``ReferenceAnatomy.notes``.
 

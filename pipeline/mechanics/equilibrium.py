@@ -33,12 +33,12 @@ import numpy as np
 from pipeline.anatomy.posture import ArmState, TaskSpec, arm_state
 from pipeline.mechanics.kinematics import LevelFrames, Pose, level_frames, perp2, prescribed_pose
 from pipeline.mechanics.kinematics import cross2 as _cross
+from pipeline.mechanics.muscle_paths import PathGeometry, PathLayout, level_actions, path_geometry
 from pipeline.mechanics.passive import (
     disc_bending_stiffness_nm_per_rad,
     disc_moment_nm,
     passive_fibre_force_n,
 )
-from pipeline.mechanics.paths import PathGeometry, PathLayout, level_actions, path_geometry
 from pipeline.mechanics.recruitment import SeparableQP, min_cubed_stress
 
 __all__ = ["TaskState", "EquilibriumResult", "build_task", "solve_equilibrium",

@@ -363,9 +363,9 @@ def _pct(x) -> float:
 
 def _recovery_html(rec: dict) -> str:
     rows = []
-    for q, v in rec.get("relative", {}).items():
+    for quantity, v in rec.get("relative", {}).items():
         if v.get("n"):
-            rows.append([_RECOVERY_LABELS.get(q, q), v["n"], _pct(v["median"]),
+            rows.append([_RECOVERY_LABELS.get(quantity, quantity), v["n"], _pct(v["median"]),
                          _pct(v["median_abs"]), _pct(v["p90_abs"]),
                          float("nan") if v.get("pearson_r") is None else v["pearson_r"]])
     out = ("<p>Recovery by quantity: the pipeline's estimate (EMG-assisted, from the ingested "
@@ -373,19 +373,20 @@ def _recovery_html(rec: dict) -> str:
            "over every included subject-task.</p>"
            + table(["quantity", "n", "median error %", "median |error| %",
                     "90th percentile |error| %", "Pearson r"], rows, digits=3))
-    for q, v in rec.get("absolute", {}).items():
+    for quantity, v in rec.get("absolute", {}).items():
         if v.get("n"):
-            out += (f"<p>{esc(_RECOVERY_LABELS.get(q, q))} (can be near zero, so absolute): "
+            out += (f"<p>{esc(_RECOVERY_LABELS.get(quantity, quantity))} "
+                    "(can be near zero, so absolute): "
                     f"median error {v['median']:.3g}, median |error| {v['median_abs']:.3g}, "
                     f"90th percentile {v['p90_abs']:.3g} N m/rad (truth mean "
                     f"{v['mean_true']:.3g}).</p>")
     by_task = rec.get("by_task", {})
     if by_task:
         heads = ["l5s1_compression_n", "sm_hand_n", "sm_t1_n"]
-        trows = [[task] + [_pct(d.get(q, {}).get("median")) for q in heads]
+        trows = [[task] + [_pct(d.get(key, {}).get("median")) for key in heads]
                  for task, d in by_task.items()]
         out += ("<p>Median relative error % by task:</p>"
-                + table(["task"] + [_RECOVERY_LABELS[q] for q in heads], trows, digits=3))
+                + table(["task"] + [_RECOVERY_LABELS[key] for key in heads], trows, digits=3))
     gains = rec.get("gains", {})
     if gains:
         grows = [[e, v.get("n", 0), _pct(v.get("median")), _pct(v.get("median_abs"))]
@@ -401,28 +402,28 @@ def _recovery_html(rec: dict) -> str:
 def _drivers_html(drv: dict) -> str:
     if not drv or not drv.get("available"):
         return ""
-    heads = [q for q in ("l5s1_compression_n", "l5s1_shear_n", "sm_hand_n", "sm_t1_n",
-                         "trunk_stiffness_total") if q in drv.get("drivers", {})]
+    heads = [key for key in ("l5s1_compression_n", "l5s1_shear_n", "sm_hand_n", "sm_t1_n",
+                         "trunk_stiffness_total") if key in drv.get("drivers", {})]
     rows = []
     for variant, entry in drv["variants"].items():
         rows.append([_DIFFERENCE_LABELS.get(variant, variant)]
-                    + [Raw(f"{_pct(entry.get(q, {}).get('median')):+.0f} / "
-                           f"{_pct(entry.get(q, {}).get('median_abs')):.0f}")
-                       if entry.get(q, {}).get("n") else "" for q in heads])
+                    + [Raw(f"{_pct(entry.get(key, {}).get('median')):+.0f} / "
+                           f"{_pct(entry.get(key, {}).get('median_abs')):.0f}")
+                       if entry.get(key, {}).get("n") else "" for key in heads])
     out = ("<p>Which truth difference drives the error: for "
            f"{esc(', '.join(drv['subjects']))} the truth is generated with no difference, "
            "with each difference alone and with all of them, and the pipeline's inverse "
            "model analyses each from the nEMG a perfect ingestion would give (maximal MVCs, "
            "no noise) at the true rotations; the last row is the same subjects' estimates "
            "from their recordings. Median error % / median |error| %:</p>"
-           + table(["truth difference"] + [_RECOVERY_LABELS[q] for q in heads], rows))
+           + table(["truth difference"] + [_RECOVERY_LABELS[key] for key in heads], rows))
     lines = []
-    for q in heads:
-        d = drv["drivers"][q]
+    for key in heads:
+        d = drv["drivers"][key]
         if d.get("largest") is None or d.get("baseline_median_abs") is None:
             continue
         change = d["change_median_abs"][d["largest"]]
-        lines.append(f"{_RECOVERY_LABELS[q]}: baseline {_pct(d['baseline_median_abs']):.0f} %"
+        lines.append(f"{_RECOVERY_LABELS[key]}: baseline {_pct(d['baseline_median_abs']):.0f} %"
                      f", largest change {_DIFFERENCE_LABELS.get(d['largest'], d['largest'])}"
                      f" ({_pct(change):+.0f} points)")
     if lines:
@@ -531,10 +532,10 @@ def _metrics(stats: CohortStats, data, exclusions, validation) -> dict:
     if validation and validation.get("available"):
         for col in ("l5s1_compression_n", "l5s1_shear_n"):
             metrics[f"{col}_rms_error"] = validation["loads"][col]["error_n"]["rms"]
-        for q, v in validation.get("recovery", {}).get("relative", {}).items():
+        for key, v in validation.get("recovery", {}).get("relative", {}).items():
             if v.get("n"):
-                metrics[f"{q}_median_abs_rel_error"] = round(float(v["median_abs"]), 6)
-                metrics[f"{q}_p90_abs_rel_error"] = round(float(v["p90_abs"]), 6)
+                metrics[f"{key}_median_abs_rel_error"] = round(float(v["median_abs"]), 6)
+                metrics[f"{key}_p90_abs_rel_error"] = round(float(v["p90_abs"]), 6)
     seed = {}
     for c in stats.comparison:
         if c["headline"]:
@@ -632,8 +633,9 @@ def build_report(cohort: pd.DataFrame, *, out_dir, exclusions: pd.DataFrame | No
 def _methods(params, params_source: str, data: pd.DataFrame) -> str:
     if params is None:
         return "<p class=\"note\">No params given: the processing settings are not stated.</p>"
-    q = sorted(set(pd.to_numeric(data["q"], errors="coerce").dropna())) if "q" in data else None
-    return methods_html(params, source=params_source or "the given params", cohort_q=q)
+    cohort_q = sorted(set(pd.to_numeric(data["q"], errors="coerce").dropna())) \
+        if "q" in data else None
+    return methods_html(params, source=params_source or "the given params", cohort_q=cohort_q)
 
 
 def _write_page(out_dir: Path, sections: list[str], validation, exclusions, left, data, *,

@@ -37,7 +37,7 @@ from pipeline.anatomy.posture import TaskSpec
 from pipeline.anatomy.subject import Subject
 from pipeline.mechanics.equilibrium import build_task, solve_equilibrium
 from pipeline.mechanics.kinematics import rhythm_angles
-from pipeline.mechanics.paths import PathLayout
+from pipeline.mechanics.muscle_paths import PathLayout
 from pipeline.stability.trunk import trunk_stability
 from pipeline.vocabulary import parse_task
 

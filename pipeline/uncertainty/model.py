@@ -29,7 +29,7 @@ import pandas as pd
 from pipeline.analysis import NEMG_MAX, analyze_task, subject_model
 from pipeline.anatomy.data import trunk_model_data
 from pipeline.anatomy.subject import Subject, _passive, reference_subject
-from pipeline.mechanics.paths import PathLayout
+from pipeline.mechanics.muscle_paths import PathLayout
 from pipeline.vocabulary import ELECTRODES, parse_task
 
 __all__ = ["OUTPUTS", "RECORDED", "SubjectTask", "subject_tasks_from_cohort", "draw_params",

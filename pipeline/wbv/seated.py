@@ -75,8 +75,8 @@ import yaml
 from pipeline.anatomy.data import DATA_DIR
 from pipeline.anatomy.subject import SubjectModel
 from pipeline.mechanics.equilibrium import EquilibriumResult
+from pipeline.mechanics.muscle_paths import PathLayout
 from pipeline.mechanics.passive import disc_moment_nm
-from pipeline.mechanics.paths import PathLayout
 from pipeline.wbv.buttocks import _CONTACT_FORCE_ROUNDING_N, ButtocksLaw, _ramp1
 from pipeline.wbv.errors import SeatedError
 from pipeline.wbv.hht import System

@@ -67,7 +67,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -116,7 +116,7 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -172,7 +172,7 @@ stages:
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
     - pipeline/mechanics/passive.py
-    - pipeline/mechanics/paths.py
+    - pipeline/mechanics/muscle_paths.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
