@@ -1,14 +1,16 @@
 """Synthesise the demo cohort: each subject's recordings and truth (docs/signals.md).
 
 Inputs: ``subjects/participants.tsv`` (committed), params ``synth``. Outputs:
-``subjects/sub-XX/`` per participant (recordings, truth files, ``.synth.json``; the lift
+``subjects/sub-XX/`` per participant (recordings, truth files; the lift
 trials of ``synth_cohort.yaml: lifts`` with their truth; for the subjects of
 ``synth_cohort.yaml: driver_study`` also the one-difference-at-a-time table).
 
 The recordings are treated as *recorded data* once made: a subject whose directory holds a
 complete set made with the same key (seed, its row, the simulator's data and code) is left
 alone, so a raw file edited or corrupted by hand stays as it is and only that subject's
-downstream stages re-run. Delete a subject's directory to regenerate it. The model behind the
+downstream stages re-run. The key is kept in ``build/synth/sub-XX.json`` (not in the
+recordings' directory, whose hash is what the subject's ingest stage depends on). Delete a
+subject's directory to regenerate it. The model behind the
 truth always uses the packaged default parameters (the "real world" does not change when the
 analysis assumptions in params.yaml do).
 """
@@ -24,7 +26,7 @@ from pathlib import Path
 
 from pipeline.config import merge_params
 from pipeline.io.atomic import write_json_atomic
-from pipeline.paths import SUBJECTS, lift_file, subject_dir, trial_file, truth_file
+from pipeline.paths import BUILD, SUBJECTS, lift_file, subject_dir, trial_file, truth_file
 from pipeline.synth import driver_subjects, lift_tasks, synth_data, synthesize_subject
 from pipeline.synth.recovery import drivers_path
 from pipeline.vocabulary import HOLD_TASKS, MVC_TASKS
@@ -34,7 +36,15 @@ from stages.deps import code_deps
 SCOPE = COHORT
 DEMO_ONLY = True  # not in a lab's pipeline (stages/dag.py --lab): subjects/ are recorded data
 PARAMS = ("synth.seed", "synth.workers")
-MANIFEST = ".synth.json"
+LEGACY_MANIFEST = ".synth.json"  # where the key was kept before (inside the output)
+
+
+def manifest_file(participant_id: str) -> Path:
+    """The key a subject's recordings were made with, kept outside the recordings' directory
+    (``build/synth/sub-XX.json``): the directory holds only the recorded data, so its hash,
+    which the subject's ingest stage depends on, changes only when a recording does, not when
+    an edit of the simulator's code remakes the same bytes."""
+    return BUILD / "synth" / f"{participant_id}.json"
 
 
 def inputs(target: Target) -> list[Path]:
@@ -80,7 +90,7 @@ def _expected_files(pid: str) -> list[Path]:
 
 
 def _up_to_date(pid: str, key: str) -> bool:
-    manifest = subject_dir(SUBJECTS, pid) / MANIFEST
+    manifest = manifest_file(pid)
     try:
         if json.loads(manifest.read_text())["key"] != key:
             return False
@@ -94,9 +104,11 @@ def _make(job) -> str:
     model_params = merge_params(None)  # the truth's physiology: always the defaults
     model_params["synth"]["seed"] = seed
     synthesize_subject(SUBJECTS, participant, index, params=model_params)
-    write_json_atomic(subject_dir(SUBJECTS, participant.participant_id) / MANIFEST,
-                      {"key": key, "note": "made by stages/synth.py; delete the directory "
-                                           "to regenerate"})
+    pid = participant.participant_id
+    (subject_dir(SUBJECTS, pid) / LEGACY_MANIFEST).unlink(missing_ok=True)
+    write_json_atomic(manifest_file(pid),
+                      {"key": key, "note": f"made by stages/synth.py; delete "
+                                           f"{subject_dir(SUBJECTS, pid)} to regenerate"})
     return participant.participant_id
 
 

@@ -205,12 +205,12 @@ def test_killing_the_launcher_stops_the_stage(tmp_path):
     proc = subprocess.Popen([sys.executable, "stages/run.py", "synth"], cwd=ws,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
-    first = ws / "subjects" / "sub-01" / ".synth.json"
+    first = ws / "build" / "synth" / "sub-01.json"
     while not first.exists() and time.monotonic() < deadline:
         time.sleep(0.01)
     proc.kill()
     proc.wait()
     time.sleep(3.0)  # the stage would have made the other two subjects by now
     made = [p for p in ("sub-01", "sub-02", "sub-03")
-            if (ws / "subjects" / p / ".synth.json").exists()]
+            if (ws / "build" / "synth" / f"{p}.json").exists()]
     assert made[0] == "sub-01" and "sub-03" not in made
