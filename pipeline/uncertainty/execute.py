@@ -9,7 +9,7 @@ running cluster by address; batches of evaluations per task; checkpoints; progre
   shows progress on stderr, writes each finished batch to the checkpoint directory (JSON,
   floats round-trip exactly) and on a re-run loads what is there instead of recomputing: an
   interrupted run resumes. A checkpoint's name is the hash of the batch's whole input (and of
-  the code in ``pipeline/``), so a changed seed, distribution, parameter or code never reuses
+  the code it runs), so a changed seed, distribution, parameter or code never reuses
   a stale one.
 - A batch whose task fails (a worker lost, an exception outside the per-draw guard) is
   returned as :class:`BatchFailure`, not raised, and is not checkpointed (a resume retries
