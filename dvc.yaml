@@ -28,8 +28,8 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -198,8 +198,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -480,8 +480,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -613,8 +613,8 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -663,8 +663,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -727,8 +727,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py

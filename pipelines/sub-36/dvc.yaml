@@ -66,8 +66,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -115,8 +115,8 @@ stages:
     - pipeline/mechanics/__init__.py
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
@@ -171,8 +171,8 @@ stages:
     - pipeline/mechanics/equilibrium.py
     - pipeline/mechanics/inertia.py
     - pipeline/mechanics/kinematics.py
-    - pipeline/mechanics/passive.py
     - pipeline/mechanics/muscle_paths.py
+    - pipeline/mechanics/passive.py
     - pipeline/mechanics/recruitment.py
     - pipeline/params.py
     - pipeline/participants.py
