@@ -72,12 +72,20 @@ def _listeners(ports: set[int]) -> set[tuple[str, int]]:
     return out
 
 
+def _ctrl_c_enabled() -> None:
+    # the child as a terminal starts it: a suite launched as a background job of a
+    # non-interactive shell (nohup ... &) hands its children SIGINT ignored, and a Python
+    # started with SIGINT ignored keeps ignoring it (no KeyboardInterrupt on Ctrl-C)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _serve(mcap: Path, *extra: str):
     web, grpc = _free_port(), _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "pipeline.cli.view", "view",
                              "--mcap", str(mcap), "--serve-web", "--serve-seconds", "60",
                              "--web-port", str(web), "--grpc-port", str(grpc), *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_ctrl_c_enabled)
     line = proc.stdout.readline()          # printed once both listen and the data are sent
     return proc, web, grpc, line
 
