@@ -5,6 +5,7 @@ one error naming the file."""
 
 import base64
 import json
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -184,3 +185,34 @@ def test_a_cohort_with_every_subject_excluded_gives_empty_outputs(tmp_path, monk
     u = read_uncertainty(reports / "uncertainty")
     assert u.summary.empty and "participant_id" in u.summary.columns and u.findings.empty
     assert u.meta["subject_tasks"] == 0 and "no subject-task" in u.meta["note"]
+
+
+def test_the_stage_writes_no_wall_time(tmp_path, monkeypatch):
+    """reports/uncertainty/ is an output: the same inputs must give the same bytes, so the
+    run's wall times are printed, not written."""
+    import shutil
+
+    from stages import uncertainty
+
+    reports = tmp_path / "reports"
+    reports.mkdir()
+    synthetic_cohort(2).to_csv(reports / "cohort_results.csv", index=False)
+    params = (Path(__file__).resolve().parents[1] / "params.yaml").read_text()
+    for key, value in (("draws", "2"), ("workers", "1"), ("subject_tasks", "[]")):
+        params = re.sub(rf"(?m)^(\s+{key}:).*$", rf"\g<1> {value}", params, count=1)
+    (tmp_path / "params.yaml").write_text(params)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(uncertainty, "run_uncertainty",
+                        lambda cohort, params, **kw: _fake_result(cohort, params))
+    assert uncertainty.main([]) == 0
+    meta = json.loads((reports / "uncertainty" / "uncertainty.json").read_text())
+    assert not [k for k in meta if k.startswith("wall_s")] and meta["draws"] == 2
+    shutil.rmtree(reports / "uncertainty")
+
+
+def _fake_result(cohort, params):
+    from pipeline.uncertainty.run import empty_result
+
+    result = empty_result(params, reason="a fake run")
+    result.meta.update(wall_s_draws=12.5, wall_s_sensitivity=3.0)
+    return result
