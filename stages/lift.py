@@ -25,7 +25,7 @@ from pipeline.paths import (
     trial_stem,
 )
 from stages.common import SUBJECT, Target, main_of, require_included
-from stages.solve import scale_record
+from stages.solve import scaled_subject
 
 SCOPE = SUBJECT
 PARAMS = ("model", "scaling", "equilibrium", "frames", "stability")
@@ -45,8 +45,7 @@ def run(target: Target, params) -> dict:
     out = stage_dir("lift", participant_id)
     require_included(participant_id, "scale")
     trials = {}
-    scale = scale_record(participant_id)
-    subject, scaled = scale.participant.subject(), scale.model(params)  # once per subject
+    subject, scaled = scaled_subject(participant_id, params)  # once for all its tasks
     for (task, run_no), files in find_lift_trials(subject_dir(SUBJECTS, participant_id),
                                                   participant_id).items():
         stem = trial_stem(participant_id, task, run_no)

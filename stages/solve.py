@@ -32,18 +32,20 @@ def outputs(target: Target) -> list:
     return [stage_dir("solve", target.participant_id)]
 
 
-def scale_record(participant_id: str) -> ScaleRecord:
-    """The subject's scale record (the stages that model the subject build it from this)."""
+def scaled_subject(participant_id: str, params) -> tuple:
+    """``(Subject, (SubjectModel, PathLayout))``: the subject and its scaled model, built once
+    from its scale record for all the stage's tasks (``ScaleRecord.model``). A record that
+    cannot be read, or whose model these params no longer give (the scale stage ran with
+    others), excludes the subject with that reason."""
     try:
-        return ScaleRecord.read(stage_file("scale", participant_id, ""))
+        scale = ScaleRecord.read(stage_file("scale", participant_id, ""))
+        return scale.participant.subject(), scale.model(params)
     except RecordError as exc:
         raise Excluded(f"scale record: {exc}") from None
 
 
 def solve_tasks(participant_id: str, params) -> dict[str, SolvedTask]:
-    scale = scale_record(participant_id)
-    subject = scale.participant.subject()
-    scaled = scale.model(params)  # once for the subject's nine tasks
+    subject, scaled = scaled_subject(participant_id, params)  # once for the nine tasks
     table = pd.read_parquet(stage_file("ingest", participant_id, "tasks.parquet"))
     rows = table.set_index("task")
     out: dict[str, SolvedTask] = {}

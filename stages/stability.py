@@ -16,7 +16,7 @@ from pipeline.io.model_log import log_model_state
 from pipeline.paths import stage_dir, stage_file
 from pipeline.records import SolveRecord, StabilityRecord, StabilityTask
 from stages.common import SUBJECT, Target, main_of, require_included
-from stages.solve import scale_record
+from stages.solve import scaled_subject
 
 SCOPE = SUBJECT
 PARAMS = ("model", "scaling", "equilibrium.rhythm_prior", "stability")
@@ -42,8 +42,7 @@ def _task_starts_ns(participant_id: str) -> dict[str, int]:
 def run(target: Target, params) -> dict:
     participant_id = target.participant_id
     require_included(participant_id, "solve")
-    scale = scale_record(participant_id)
-    subject, scaled = scale.participant.subject(), scale.model(params)  # once per subject
+    subject, scaled = scaled_subject(participant_id, params)  # once for all its tasks
     solved = SolveRecord.read(stage_file("solve", participant_id, "solve.json"))
     q, q_st = params["stability"]["q"], params["stability"]["q_stiffness"]
     starts = _task_starts_ns(participant_id)

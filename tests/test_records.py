@@ -116,3 +116,31 @@ def test_a_record_needs_a_subject_it_can_build():
     with pytest.raises(ValueError):
         ParticipantRecord("sub-08", "X", 30.0, 1.7, 70.0).subject()
     assert PARTICIPANT.subject() == Subject(sex="M", age_yr=41.8, height_m=1.73, mass_kg=75.1)
+
+
+def test_a_stale_or_broken_scale_record_excludes_the_subject_with_its_reason(tmp_path,
+                                                                            monkeypatch):
+    """The stages that model a subject build it once from the scale record: a record made
+    with other params (the scale stage not re-run) or one that cannot be read excludes the
+    subject with the reason, not as an internal error."""
+    from pipeline.paths import stage_file
+    from stages.common import Excluded
+    from stages.solve import scaled_subject
+
+    monkeypatch.chdir(tmp_path)
+    params = merge_params(None)
+    model, _ = subject_model(PARTICIPANT.subject(), merge_params(
+        {"model": {"sigma_max_pa": 5.0e5}}))
+    path = stage_file("scale", "sub-07", "")
+    path.parent.mkdir(parents=True)
+    ScaleRecord(status_record={"status": "ok", "reason": ""}, participant=PARTICIPANT,
+                summary=ScaleRecord.summarise(model)).write(path)
+    with pytest.raises(Excluded, match="scale record: sub-07: the model built now differs"):
+        scaled_subject("sub-07", params)
+    subject, (rebuilt, _) = scaled_subject("sub-07", merge_params(
+        {"model": {"sigma_max_pa": 5.0e5}}))
+    assert subject == PARTICIPANT.subject() and ScaleRecord.summarise(rebuilt) == \
+        ScaleRecord.summarise(model)
+    path.write_text("{")
+    with pytest.raises(Excluded, match=r"scale record: .*sub-07\.json: cannot read"):
+        scaled_subject("sub-07", params)
