@@ -60,6 +60,17 @@ def _read_json(path: Path) -> dict:
         raise RecordError(f"{path}: cannot read ({exc})") from None
 
 
+class _FileRecord:
+    """``write``/``read`` of a record that is a whole file (``to_json``/``from_json``)."""
+
+    def write(self, path) -> None:
+        write_json_atomic(path, self.to_json())
+
+    @classmethod
+    def read(cls, path):
+        return cls.from_json(_read_json(path), where=str(path))
+
+
 # ------------------------------------------------------------------------------ nEMG
 
 
@@ -139,7 +150,7 @@ class ParticipantRecord:
 
 
 @dataclass(frozen=True)
-class ScaleRecord:
+class ScaleRecord(_FileRecord):
     """One participant's scale file: the summary of the scaled model (None for a participant
     excluded at scaling) and the status record."""
 
@@ -164,12 +175,6 @@ class ScaleRecord:
                                                            where=f"{where}: participant"),
                    summary={k: d[k] for k in _SUMMARY_KEYS})
 
-    def write(self, path) -> None:
-        write_json_atomic(path, self.to_json())
-
-    @classmethod
-    def read(cls, path) -> ScaleRecord:
-        return cls.from_json(_read_json(path), where=str(path))
 
     @staticmethod
     def summarise(model) -> dict:
@@ -242,7 +247,7 @@ class SolvedTask:
 
 
 @dataclass(frozen=True)
-class SolveRecord:
+class SolveRecord(_FileRecord):
     participant_id: str
     tasks: dict[str, SolvedTask] = field(default_factory=dict)
 
@@ -256,12 +261,6 @@ class SolveRecord:
         return cls(d["participant_id"], {t: SolvedTask.from_json(s, where=f"{where}: {t}")
                                          for t, s in d["tasks"].items()})
 
-    def write(self, path) -> None:
-        write_json_atomic(path, self.to_json())
-
-    @classmethod
-    def read(cls, path) -> SolveRecord:
-        return cls.from_json(_read_json(path), where=str(path))
 
 
 # ------------------------------------------------------------------------------ stability
@@ -298,7 +297,7 @@ class StabilityTask:
 
 
 @dataclass(frozen=True)
-class StabilityRecord:
+class StabilityRecord(_FileRecord):
     participant_id: str
     q: float
     q_stiffness: float
@@ -316,9 +315,3 @@ class StabilityRecord:
                    {t: StabilityTask.from_json(s, where=f"{where}: {t}")
                     for t, s in d["tasks"].items()})
 
-    def write(self, path) -> None:
-        write_json_atomic(path, self.to_json())
-
-    @classmethod
-    def read(cls, path) -> StabilityRecord:
-        return cls.from_json(_read_json(path), where=str(path))

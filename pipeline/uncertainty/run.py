@@ -43,6 +43,8 @@ from pipeline.uncertainty.model import (
 from pipeline.uncertainty.sampling import DrawTable
 from pipeline.uncertainty.sensitivity import screen_then_sobol
 from pipeline.uncertainty.tables import (
+    FINDINGS_COLUMNS,
+    SUMMARY_COLUMNS,
     coefficient_stability,
     findings_survival,
     refit_draws,
@@ -213,14 +215,6 @@ def _run(client, rows, sts, table, space, base, s: Settings, *, checkpoint_dir, 
         findings=findings, sobol=pd.concat(sobols, ignore_index=True) if sobols
         else pd.DataFrame(), morris=pd.concat(morrises, ignore_index=True) if morrises
         else pd.DataFrame(), meta=meta)
-
-
-# the columns of the tables that a reader needs even when they are empty (the report)
-SUMMARY_COLUMNS = ("participant_id", "task", "output", "nominal", "median", "lo", "hi",
-                   "n_draws", "n_used", "n_failed", "n_infeasible", "n_unstable")
-FINDINGS_COLUMNS = ("key", "kind", "x", "y", "claim", "seed_sign", "seed_significant",
-                    "nominal", "nominal_has_seed_sign", "draws", "share_seed_sign",
-                    "share_significant", "survives", "rule", "headline")
 
 
 def empty_result(params: dict, *, reason: str) -> UncertaintyResult:

@@ -34,9 +34,16 @@ from pipeline.uncertainty.model import OUTPUTS, RECORDED
 from pipeline.vocabulary import ELECTRODES
 
 __all__ = ["subject_task_summary", "draw_cohort", "refit_draws", "coefficient_stability",
-           "findings_survival", "task_table", "sensitivity_table", "ALPHA"]
+           "findings_survival", "task_table", "sensitivity_table", "ALPHA", "SUMMARY_COLUMNS",
+           "FINDINGS_COLUMNS"]
 
 ALPHA = seed003.ALPHA
+# the columns of the summary and findings tables (also those of an empty run's tables)
+SUMMARY_COLUMNS = ("participant_id", "task", "output", "nominal", "median", "lo", "hi",
+                   "n_draws", "n_used", "n_failed", "n_infeasible", "n_unstable")
+FINDINGS_COLUMNS = ("key", "kind", "x", "y", "claim", "seed_sign", "seed_significant",
+                    "nominal", "nominal_has_seed_sign", "draws", "share_seed_sign",
+                    "share_significant", "survives", "rule", "headline")
 
 
 def subject_task_summary(draws: pd.DataFrame, cohort: pd.DataFrame, *,
@@ -64,7 +71,7 @@ def subject_task_summary(draws: pd.DataFrame, cohort: pd.DataFrame, *,
                          "n_draws": len(g), "n_used": int(v.size),
                          "n_failed": int(failed.sum()), "n_infeasible": int(infeasible.sum()),
                          "n_unstable": int(unstable.sum())})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))
 
 
 def draw_cohort(cohort: pd.DataFrame, draws_of_one: pd.DataFrame) -> pd.DataFrame:
@@ -195,7 +202,7 @@ def findings_survival(refits: pd.DataFrame, *, survive_fraction: float = 0.95
                      "draws": int(fin.sum()), "share_seed_sign": share_sign,
                      "share_significant": share_sig, "survives": bool(survives),
                      "rule": rule, "headline": f.headline})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows, columns=list(FINDINGS_COLUMNS))
 
 
 def task_table(summary: pd.DataFrame) -> pd.DataFrame:
